@@ -1,0 +1,36 @@
+# Quick start: `make train` and `make test` each create .venv when it is missing.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+SUMO_BIN = $(shell $(BIN)/python -c "import sumo, os; print(os.path.join(sumo.SUMO_HOME, 'bin'))")
+SCENARIO ?= scenarios/merge.sumocfg
+TRAIN_ARGS ?=
+
+.PHONY: venv train test bench networks lint clean
+
+$(BIN)/.installed: pyproject.toml constraints-cpu.txt
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -c constraints-cpu.txt -e ".[test]"
+	touch $@
+
+venv: $(BIN)/.installed
+
+train: venv
+	$(BIN)/python -m hero_sumo.train $(SCENARIO) $(TRAIN_ARGS)
+
+test: venv
+	$(BIN)/python -m pytest -q
+
+bench: venv
+	$(BIN)/python -m hero_sumo.bench $(SCENARIO)
+
+# Rebuild the committed networks from their plain-XML sources with the netconvert shipped in eclipse-sumo.
+networks: venv
+	cd networks && for c in *.netccfg; do $(SUMO_BIN)/netconvert -c $$c || exit 1; done
+
+lint: venv
+	$(BIN)/ruff check hero_sumo tests benchmarks
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info

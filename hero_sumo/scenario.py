@@ -1,0 +1,494 @@
+"""Load and validate a SUMO scenario (.sumocfg) before SUMO ever starts.
+
+SUMO's own files are the source of truth: the network gives the lane geometry (read with
+sumolib), the route files give the vehicles. A learner is any vehicle whose vType carries
+``<param key="hero_sumo.role" value="learner"/>``; a vType with ``value="blocker"`` marks the slow
+car whose overtaking defines merge success. Every mistake a user can make in these files raises
+:class:`ScenarioError` naming the file and the fix, so the process stays usable.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROLE_PARAM = "hero_sumo.role"
+DEFAULT_STEP_LENGTH = 0.2
+MAX_ROBOT_LENGTH = 1.0  # metres; a learner longer than this is almost surely SUMO's 5 m default
+
+# SUMO's defaults for vType attributes we read (passenger class).
+_VTYPE_DEFAULTS = {"length": 5.0, "width": 1.8, "maxSpeed": 55.55, "minGap": 2.5, "height": 1.5}
+
+
+class ScenarioError(ValueError):
+    """A scenario file is missing, malformed or inconsistent. ``path`` names the file."""
+
+    def __init__(self, path: str | os.PathLike, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+    def __reduce__(self):  # picklable across worker pipes
+        return (ScenarioError, (self.path, self.reason))
+
+
+# --------------------------------------------------------------------------------------------
+# SUMO binaries and options
+
+
+def sumo_binary(name: str = "sumo") -> str:
+    """Path of a SUMO tool (sumo, netconvert, ...) from the eclipse-sumo wheel, else from PATH."""
+    try:
+        import sumo  # the eclipse-sumo wheel
+
+        candidate = os.path.join(sumo.SUMO_HOME, "bin", name)
+        if os.path.exists(candidate):
+            return candidate
+    except ImportError:
+        pass
+    home = os.environ.get("SUMO_HOME")
+    if home and os.path.exists(os.path.join(home, "bin", name)):
+        return os.path.join(home, "bin", name)
+    return name
+
+
+@functools.lru_cache(maxsize=1)
+def known_sumo_options() -> frozenset[str]:
+    """Every option name (and synonym) the installed SUMO accepts, read from its own template."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "template.xml")
+        subprocess.run(
+            [sumo_binary("sumo"), "--save-template", out],
+            check=True,
+            capture_output=True,
+            timeout=60,
+        )
+        root = ET.parse(out).getroot()
+    names: set[str] = set()
+    for section in root:
+        for opt in section:
+            names.add(opt.tag)
+            names.update(opt.get("synonymes", "").split())
+    return frozenset(names)
+
+
+# --------------------------------------------------------------------------------------------
+# Lane geometry
+
+
+@dataclass(frozen=True)
+class Lane:
+    id: str
+    edge_id: str
+    index: int
+    width: float
+    shape: np.ndarray  # (n, 2) centre line in network coordinates
+    internal: bool
+
+    @property
+    def length(self) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(self.shape, axis=0), axis=1)))
+
+
+@dataclass(frozen=True)
+class LanePoint:
+    """Where a point lies relative to a lane: ``offset`` is lateral, positive to the left."""
+
+    lane_id: str
+    edge_id: str
+    lane_index: int
+    offset: float
+    s: float
+    heading: float  # radians CCW from +x, the lane's direction at s
+    width: float
+
+
+def offset_polyline(shape: np.ndarray, d: float) -> np.ndarray:
+    """The polyline shifted sideways by ``d`` (positive = left of the driving direction)."""
+    seg = np.diff(shape, axis=0)
+    seg_n = seg / np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-12)
+    normals = np.stack([-seg_n[:, 1], seg_n[:, 0]], axis=1)
+    vertex_n = np.empty_like(shape)
+    vertex_n[0], vertex_n[-1] = normals[0], normals[-1]
+    if len(shape) > 2:
+        mid = normals[:-1] + normals[1:]
+        mid /= np.maximum(np.linalg.norm(mid, axis=1, keepdims=True), 1e-12)
+        # miter length so the offset stays parallel to both segments
+        cos_half = np.clip(np.sum(mid * normals[1:], axis=1, keepdims=True), 0.3, 1.0)
+        vertex_n[1:-1] = mid / cos_half
+    return shape + d * vertex_n
+
+
+class LaneGeometry:
+    """All lanes of a net as one array of segments, for fast point-to-lane queries."""
+
+    def __init__(self, lanes: dict[str, Lane]):
+        self.lanes = lanes
+        a, b, lane_of, s0 = [], [], [], []
+        self._lane_ids = list(lanes)
+        for k, lane in enumerate(lanes.values()):
+            pts = lane.shape
+            seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+            cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+            a.append(pts[:-1])
+            b.append(pts[1:])
+            lane_of.append(np.full(len(pts) - 1, k))
+            s0.append(cum[:-1])
+        self._a = np.concatenate(a)
+        self._d = np.concatenate(b) - self._a
+        self._len2 = np.maximum(np.sum(self._d**2, axis=1), 1e-12)
+        self._lane_of = np.concatenate(lane_of)
+        self._s0 = np.concatenate(s0)
+        self._half_w = np.array([lanes[i].width / 2 for i in self._lane_ids])[self._lane_of]
+        self._internal = np.array([lanes[i].internal for i in self._lane_ids])[self._lane_of]
+        all_pts = np.concatenate([lane.shape for lane in lanes.values()])
+        pad = max(lane.width for lane in lanes.values())
+        self.bounds = (*(all_pts.min(axis=0) - pad), *(all_pts.max(axis=0) + pad))
+        by_edge: dict[str, list[Lane]] = {}
+        for lane in lanes.values():
+            by_edge.setdefault(lane.edge_id, []).append(lane)
+        self.edges = {e: sorted(v, key=lambda ln: ln.index) for e, v in by_edge.items()}
+
+    def locate(self, x: float, y: float, margin: float = 0.0) -> LanePoint | None:
+        """The lane under (x, y), or None when the point is off every lane (by more than margin).
+
+        Normal lanes win over junction-internal ones where both cover the point.
+        """
+        p = np.array([x, y])
+        t = np.clip(np.sum((p - self._a) * self._d, axis=1) / self._len2, 0.0, 1.0)
+        foot = self._a + t[:, None] * self._d
+        dist = np.linalg.norm(p - foot, axis=1)
+        inside = dist <= self._half_w + margin
+        if not inside.any():
+            return None
+        score = np.where(inside, dist / self._half_w + 2.0 * self._internal, np.inf)
+        k = int(np.argmin(score))
+        d = self._d[k]
+        cross = d[0] * (p[1] - self._a[k, 1]) - d[1] * (p[0] - self._a[k, 0])
+        lane = self.lanes[self._lane_ids[self._lane_of[k]]]
+        return LanePoint(
+            lane_id=lane.id,
+            edge_id=lane.edge_id,
+            lane_index=lane.index,
+            offset=float(math.copysign(dist[k], cross)),
+            s=float(self._s0[k] + t[k] * math.sqrt(self._len2[k])),
+            heading=math.atan2(d[1], d[0]),
+            width=lane.width,
+        )
+
+    def pose_at(self, lane_id: str, s: float, offset: float = 0.0) -> tuple[float, float, float]:
+        """(x, y, heading) at distance ``s`` along a lane, shifted ``offset`` to the left."""
+        pts = self.lanes[lane_id].shape
+        seg = np.diff(pts, axis=0)
+        seg_len = np.linalg.norm(seg, axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        s = float(np.clip(s, 0.0, cum[-1]))
+        k = int(min(np.searchsorted(cum, s, side="right") - 1, len(seg) - 1))
+        u = seg[k] / max(seg_len[k], 1e-12)
+        x, y = pts[k] + u * (s - cum[k])
+        return float(x - u[1] * offset), float(y + u[0] * offset), math.atan2(u[1], u[0])
+
+    def neighbour(self, lane_id: str, direction: int) -> Lane | None:
+        """The lane left (+1) or right (-1) of ``lane_id`` on the same edge, if any."""
+        lane = self.lanes[lane_id]
+        siblings = self.edges[lane.edge_id]
+        j = lane.index + direction
+        return siblings[j] if 0 <= j < len(siblings) else None
+
+
+# --------------------------------------------------------------------------------------------
+# Vehicles
+
+
+@dataclass(frozen=True)
+class VType:
+    id: str
+    length: float
+    width: float
+    max_speed: float
+    min_gap: float
+    role: str | None
+    color: tuple[float, float, float] | None
+
+
+@dataclass(frozen=True)
+class LearnerSpec:
+    """A learner as declared in the route file; the env randomises its position around this."""
+
+    id: str
+    vtype: VType
+    route_edges: tuple[str, ...]
+    depart_lane: int
+    depart_pos: float
+    source: str  # the route file that declares it
+
+
+@dataclass
+class Scenario:
+    """A validated SUMO scenario: files, step length, lane geometry, learners and blockers."""
+
+    path: Path
+    net_file: Path
+    route_files: list[Path]
+    additional_files: list[Path]
+    step_length: float
+    begin: float
+    geometry: LaneGeometry
+    vtypes: dict[str, VType]
+    learners: list[LearnerSpec]
+    blocker_ids: list[str] = field(default_factory=list)
+
+    @property
+    def learner_ids(self) -> list[str]:
+        return [spec.id for spec in self.learners]
+
+    def sumo_args(self, seed: int, warnings: bool = False) -> list[str]:
+        """Command line for libsumo.start/load; the robot-scale settings of FACTS.md are forced."""
+        return [
+            "-c", str(self.path),
+            "--seed", str(int(seed)),
+            "--step-length", repr(self.step_length),
+            "--time-to-teleport", "-1",
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",
+            "--no-step-log", "true",
+            "--no-warnings", "false" if warnings else "true",
+        ]  # fmt: skip
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Scenario:
+        return _load(Path(path))
+
+
+def load_scenario(path: str | os.PathLike | Scenario) -> Scenario:
+    """Accept a path or an already loaded Scenario."""
+    return path if isinstance(path, Scenario) else Scenario.load(path)
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing and validation
+
+
+def _parse(path: Path, what: str) -> ET.Element:
+    if not path.exists():
+        raise ScenarioError(path, f"{what} not found; check the path (relative paths resolve from the .sumocfg's folder)")
+    if not path.is_file():
+        raise ScenarioError(path, f"{what} is not a file")
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ScenarioError(path, f"malformed XML in {what}: {exc}; fix the file (e.g. open it in netedit)") from None
+    except OSError as exc:
+        raise ScenarioError(path, f"cannot read {what}: {exc.strerror}") from None
+
+
+def _file_list(value: str) -> list[str]:
+    return [v for v in value.replace(",", " ").split() if v]
+
+
+def _load(path: Path) -> Scenario:
+    path = path.expanduser()
+    if path.suffix not in (".sumocfg", ".xml", ".cfg"):
+        raise ScenarioError(path, "expected a SUMO configuration file (.sumocfg)")
+    root = _parse(path, "SUMO configuration")
+    if root.tag not in ("configuration", "sumoConfiguration"):
+        raise ScenarioError(path, f"root element is <{root.tag}>, expected <configuration> (is this a .sumocfg?)")
+
+    options: dict[str, str] = {}
+    for node in root:
+        items = [node] if "value" in node.attrib else list(node)
+        for opt in items:
+            if "value" not in opt.attrib:
+                raise ScenarioError(path, f"option <{opt.tag}> has no value attribute")
+            options[opt.tag] = opt.get("value", "")
+    known = known_sumo_options()
+    unknown = sorted(k for k in options if k not in known)
+    if unknown:
+        raise ScenarioError(path, f"SUMO does not know the option(s) {', '.join(unknown)}; check the spelling (sumo --help)")
+
+    base = path.parent
+    net_value = options.get("net-file") or options.get("n") or options.get("net")
+    if not net_value:
+        raise ScenarioError(path, "no <net-file> given; add <input><net-file value=\"your.net.xml\"/></input>")
+    net_file = (base / net_value).resolve()
+    route_files = [(base / f).resolve() for f in _file_list(options.get("route-files", options.get("r", "")))]
+    additional = [(base / f).resolve() for f in _file_list(options.get("additional-files", options.get("a", "")))]
+
+    try:
+        step_length = float(options.get("step-length", DEFAULT_STEP_LENGTH))
+        begin = float(options.get("begin", options.get("b", 0.0)))
+    except ValueError:
+        raise ScenarioError(path, "step-length and begin must be numbers of seconds") from None
+    if not step_length > 0:
+        raise ScenarioError(path, f"step-length must be > 0 s, got {step_length}")
+
+    geometry = _read_net(net_file)
+
+    vtypes: dict[str, VType] = {}
+    distributions: set[str] = set()
+    routes: dict[str, tuple[str, ...]] = {}
+    vehicles: list[tuple[ET.Element, Path]] = []
+    for f in additional + route_files:
+        what = "route file" if f in route_files else "additional file"
+        r = _parse(f, what)
+        for el in r.iter("vType"):
+            vt = _read_vtype(el, f)
+            vtypes[vt.id] = vt
+        for el in r.iter("vTypeDistribution"):
+            distributions.add(el.get("id", ""))
+        for el in r.iter("route"):
+            if el.get("id"):
+                routes[el.get("id")] = tuple(el.get("edges", "").split())
+        for tag in ("vehicle", "flow", "trip"):
+            vehicles.extend((el, f) for el in r.iter(tag))
+
+    learners: list[LearnerSpec] = []
+    blockers: list[str] = []
+    for el, f in vehicles:
+        vid = el.get("id")
+        if not vid:
+            raise ScenarioError(f, f"a <{el.tag}> has no id")
+        type_id = el.get("type", "DEFAULT_VEHTYPE")
+        vt = vtypes.get(type_id)
+        if vt is None and type_id not in distributions and type_id != "DEFAULT_VEHTYPE":
+            raise ScenarioError(f, f"{el.tag} '{vid}' uses vType '{type_id}', which no route or additional file defines")
+        if vt is not None and vt.role == "blocker" and el.tag == "vehicle":
+            blockers.append(vid)
+        if vt is None or vt.role != "learner":
+            continue
+        learners.append(_read_learner(el, f, vt, routes, geometry, begin))
+
+    if not learners:
+        raise ScenarioError(
+            path,
+            f"no learner vehicle: give a vType <param key=\"{ROLE_PARAM}\" value=\"learner\"/> and at least one <vehicle> of that type",
+        )
+    return Scenario(
+        path=path.resolve(),
+        net_file=net_file,
+        route_files=route_files,
+        additional_files=additional,
+        step_length=step_length,
+        begin=begin,
+        geometry=geometry,
+        vtypes=vtypes,
+        learners=learners,
+        blocker_ids=blockers,
+    )
+
+
+def _read_net(net_file: Path) -> LaneGeometry:
+    root = _parse(net_file, "network file")
+    if root.tag != "net":
+        raise ScenarioError(net_file, f"root element is <{root.tag}>, expected <net>; build the network with netconvert")
+    lanes: dict[str, Lane] = {}
+    for edge in root.iter("edge"):
+        func = edge.get("function", "normal")
+        if func in ("walkingarea", "crossing"):
+            continue
+        for ln in edge.iter("lane"):
+            try:
+                pts = np.array(
+                    [[float(v) for v in xy.split(",")[:2]] for xy in ln.get("shape", "").split()], dtype=float
+                )
+                width = float(ln.get("width", 3.2))
+                index = int(ln.get("index", 0))
+            except ValueError:
+                raise ScenarioError(net_file, f"lane '{ln.get('id')}' has a malformed shape or width") from None
+            if pts.ndim != 2 or len(pts) < 2:
+                raise ScenarioError(net_file, f"lane '{ln.get('id')}' has fewer than two shape points")
+            keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+            pts = pts[keep]
+            if len(pts) < 2:
+                continue  # zero-length internal lane
+            lanes[ln.get("id")] = Lane(
+                id=ln.get("id"), edge_id=edge.get("id"), index=index, width=width, shape=pts,
+                internal=(func == "internal"),
+            )  # fmt: skip
+    if not any(not ln.internal for ln in lanes.values()):
+        raise ScenarioError(net_file, "the network has no lanes")
+    return LaneGeometry(lanes)
+
+
+def _read_vtype(el: ET.Element, f: Path) -> VType:
+    vid = el.get("id")
+    if not vid:
+        raise ScenarioError(f, "a <vType> has no id")
+    vals = {}
+    for key, default in _VTYPE_DEFAULTS.items():
+        try:
+            vals[key] = float(el.get(key, default))
+        except ValueError:
+            raise ScenarioError(f, f"vType '{vid}': {key} must be a number") from None
+    role = None
+    for p in el.iter("param"):
+        if p.get("key") == ROLE_PARAM:
+            role = p.get("value")
+    if role not in (None, "learner", "blocker"):
+        raise ScenarioError(f, f"vType '{vid}': {ROLE_PARAM} must be 'learner' or 'blocker', got '{role}'")
+    color = None
+    if el.get("color"):
+        try:
+            c = [float(v) for v in el.get("color").split(",")[:3]]
+            color = tuple(v / 255 if max(c) > 1 else v for v in c)
+        except ValueError:
+            color = None  # a named colour; rendering picks its own
+    if role == "learner" and not (0.05 <= vals["length"] <= MAX_ROBOT_LENGTH and 0.03 <= vals["width"] <= MAX_ROBOT_LENGTH):
+        raise ScenarioError(
+            f,
+            f"learner vType '{vid}' is {vals['length']:g} x {vals['width']:g} m; learners are robots between 0.05 and "
+            f"{MAX_ROBOT_LENGTH:g} m: set length and width, e.g. length=\"0.20\" width=\"0.15\"",
+        )
+    return VType(vid, vals["length"], vals["width"], vals["maxSpeed"], vals["minGap"], role, color)
+
+
+def _read_learner(el, f: Path, vt: VType, routes, geometry: LaneGeometry, begin: float) -> LearnerSpec:
+    vid = el.get("id")
+    if el.tag != "vehicle":
+        raise ScenarioError(f, f"learner '{vid}' is a <{el.tag}>; declare each learner as one <vehicle> with a route")
+    inline = el.find("route")
+    if inline is not None:
+        edges = tuple(inline.get("edges", "").split())
+    elif el.get("route"):
+        if el.get("route") not in routes:
+            raise ScenarioError(f, f"learner '{vid}' uses route '{el.get('route')}', which no route file defines")
+        edges = routes[el.get("route")]
+    else:
+        raise ScenarioError(f, f"learner '{vid}' has no route; add route=\"...\" or an inline <route edges=\"...\"/>")
+    if not edges:
+        raise ScenarioError(f, f"learner '{vid}' has an empty route")
+    missing = [e for e in edges if e not in geometry.edges]
+    if missing:
+        raise ScenarioError(f, f"learner '{vid}': route edge(s) {', '.join(missing)} are not in the network")
+    try:
+        depart = float(el.get("depart", "0"))
+    except ValueError:
+        raise ScenarioError(f, f"learner '{vid}': depart must be a time in seconds, got '{el.get('depart')}'") from None
+    if depart > begin + 1e-9:
+        raise ScenarioError(f, f"learner '{vid}' departs at {depart:g} s; learners must depart at the begin time ({begin:g} s)")
+    lanes = geometry.edges[edges[0]]
+    try:
+        lane = int(el.get("departLane", "0"))
+    except ValueError:
+        raise ScenarioError(f, f"learner '{vid}': departLane must be a lane index for learners, got '{el.get('departLane')}'") from None
+    if not 0 <= lane < len(lanes):
+        raise ScenarioError(f, f"learner '{vid}': departLane {lane} does not exist on edge '{edges[0]}' ({len(lanes)} lanes)")
+    raw_pos = el.get("departPos", str(vt.length))
+    try:
+        pos = float(raw_pos)
+    except ValueError:
+        raise ScenarioError(f, f"learner '{vid}': departPos must be metres for learners, got '{raw_pos}'") from None
+    lane_len = lanes[lane].length
+    if pos < 0:
+        pos += lane_len
+    if not vt.length <= pos <= lane_len + 1e-9:
+        raise ScenarioError(f, f"learner '{vid}': departPos {raw_pos} is outside lane '{lanes[lane].id}' ({vt.length:g}..{lane_len:g} m)")
+    return LearnerSpec(vid, vt, edges, lane, pos, str(f))

@@ -1,0 +1,34 @@
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+ROOT = Path(__file__).resolve().parents[1]
+MERGE = ROOT / "scenarios" / "merge.sumocfg"
+
+
+@pytest.fixture(scope="session")
+def nets(tmp_path_factory):
+    """Nets built once per session with netconvert: straight 2- and 3-lane, and a curved 2-lane arc."""
+    from helpers import curved_net, straight_net
+
+    d = tmp_path_factory.mktemp("nets")
+    return {"straight": straight_net(d), "three": straight_net(d, lanes=3), "curved": curved_net(d)}
+
+
+@pytest.fixture
+def cosim_factory():
+    """Make CoSims that are closed after the test, whatever happens."""
+    from hero_sumo.cosim import CoSim
+
+    made = []
+
+    def make(scenario, **kw):
+        cs = CoSim(scenario, **kw)
+        made.append(cs)
+        return cs
+
+    yield make
+    for cs in made:
+        cs.close()
