@@ -108,7 +108,13 @@ class CoSim:
         self.world.clear_proxies()
         self._traffic_info = {}
         self._sync_traffic(state)
-        starts = starts or {}
+        self.time = state.time
+        return self.place(starts or {})
+
+    def place(self, starts: dict[str, tuple[float, float, float, float]]) -> dict[str, LearnerState]:
+        """Put learners at (x, y, yaw, speed) in network coordinates, the others where SUMO has them
+        (at rest). SUMO learns the new poses at the next step."""
+        state = self.sumo_state
         for vid in self.ids:
             if vid in starts:
                 x, y, yaw, speed = starts[vid]
@@ -119,7 +125,6 @@ class CoSim:
                 x, y, speed = fx - L / 2 * math.cos(yaw), fy - L / 2 * math.sin(yaw), 0.0
             bx, by = self.frame.to_bullet(x, y)
             self.world.robots[vid].place(bx, by, yaw, speed)
-        self.time = state.time
         self._observe_learners(state, initial=True)
         return self.learners
 

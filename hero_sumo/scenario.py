@@ -196,6 +196,23 @@ class LaneGeometry:
         x, y = pts[k] + u * (s - cum[k])
         return float(x - u[1] * offset), float(y + u[0] * offset), math.atan2(u[1], u[0])
 
+    def project(self, lane_id: str, x: float, y: float) -> tuple[float, float, float]:
+        """(s, offset, heading) of the point (x, y) projected on one lane's centre line."""
+        pts = self.lanes[lane_id].shape
+        a, d = pts[:-1], np.diff(pts, axis=0)
+        len2 = np.maximum(np.sum(d**2, axis=1), 1e-12)
+        p = np.array([x, y])
+        t = np.clip(np.sum((p - a) * d, axis=1) / len2, 0.0, 1.0)
+        dist = np.linalg.norm(p - (a + t[:, None] * d), axis=1)
+        k = int(np.argmin(dist))
+        cross = d[k, 0] * (y - a[k, 1]) - d[k, 1] * (x - a[k, 0])
+        s0 = float(np.sum(np.sqrt(len2[:k])))
+        return s0 + float(t[k] * math.sqrt(len2[k])), float(math.copysign(dist[k], cross)), math.atan2(d[k, 1], d[k, 0])
+
+    def lane_on_edge(self, edge_id: str, index: int) -> Lane | None:
+        lanes = self.edges.get(edge_id, [])
+        return lanes[index] if 0 <= index < len(lanes) else None
+
     def neighbour(self, lane_id: str, direction: int) -> Lane | None:
         """The lane left (+1) or right (-1) of ``lane_id`` on the same edge, if any."""
         lane = self.lanes[lane_id]
