@@ -101,7 +101,7 @@ class RulePolicy:
         if gap is not None and gap < cfg.follow_gap:
             return Option.SLOW_DOWN
         for o in view.values():  # a blocked neighbour ahead of me wants my lane
-            if o.id != me.id and o.id in blocked and me.lane_id in o.neighbours and -0.1 < o.s - me.s < cfg.make_room:
+            if o.id != me.id and o.id in blocked and me.lane_id in o.neighbours and 0.0 < o.s - me.s < cfg.make_room:
                 return Option.SLOW_DOWN
         return Option.KEEP_LANE if me.speed > 0.07 else Option.ACCELERATE
 

@@ -63,6 +63,7 @@ class VehicleState:
     length: float
     width: float
     type_id: str
+    color: tuple[float, float, float] = (1.0, 0.35, 0.1)
 
 
 class CoSim:
@@ -187,7 +188,7 @@ class CoSim:
             bx, by, yaw = self.frame.sumo_to_bullet(fx, fy, angle, info.length)
             world.move_proxy(vid, bx, by, yaw)
             x, y = self.frame.to_net(bx, by)
-            traffic[vid] = VehicleState(x, y, yaw, speed, lane, info.length, info.width, info.type_id)
+            traffic[vid] = VehicleState(x, y, yaw, speed, lane, info.length, info.width, info.type_id, info.color)
         self.traffic = traffic
 
     def _observe_learners(self, state: SumoState, initial: bool = False) -> None:

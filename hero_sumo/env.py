@@ -191,9 +191,10 @@ class HeroParallelEnv(ParallelEnv):
             self._last_lane[a] = learners[a].lane_id
         self._pick_merger()
         if self.level == "skill":
-            given = (options or {}).get("options", {})
+            given = (options or {}).get("option")  # an option for every agent, or {agent: option}
             for a in self.agents:
-                o = given.get(a, self.rng.choice(self.cfg.skill_options))
+                o = given.get(a) if isinstance(given, dict) else given
+                o = self.rng.choice(self.cfg.skill_options) if o is None else o
                 self.option_states[a] = self._begin(a, Option(int(o)))
         infos = {a: self._info(a, 0, {}) for a in self.agents}
         return self._observe(self.agents), infos
@@ -333,7 +334,7 @@ class HeroParallelEnv(ParallelEnv):
         """Learner start poses: uniform around each departPos, never overlapping anyone."""
         geo, cfg = self.geometry, self.cfg
         placed = []  # (lane_id, s, length)
-        for vid, veh in self.cosim.traffic.items():
+        for veh in self.cosim.traffic.values():
             lp = geo.locate(veh.x, veh.y)
             if lp:
                 placed.append((lp.lane_id, lp.s, veh.length))
