@@ -13,8 +13,6 @@ import os
 import tempfile
 
 import cv2
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from .frames import Frame
 from .road import GRASS, RoadImage, draw_road
@@ -25,20 +23,27 @@ PROXY_HEIGHT = 0.08
 
 
 @contextlib.contextmanager
-def _quiet_stdout():
-    """Silence C-level writes to stdout (fd 1) for a moment."""
+def _quiet_stdout(fds=(1,)):
+    """Silence C-level writes to stdout/stderr for a moment (pybullet's banners)."""
     try:
-        fd = os.dup(1)
+        saved = [os.dup(fd) for fd in fds]
     except OSError:
         yield
         return
     try:
         with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
             yield
     finally:
-        os.dup2(fd, 1)
-        os.close(fd)
+        for fd, s in zip(fds, saved, strict=True):
+            os.dup2(s, fd)
+            os.close(s)
+
+
+with _quiet_stdout((1, 2)):  # "pybullet build time: ..." on import
+    import pybullet
+    from pybullet_utils.bullet_client import BulletClient
 
 
 class BulletWorld:

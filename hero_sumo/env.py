@@ -53,6 +53,8 @@ class EnvConfig:
     lane_change_max: float = 10.0  # s after which an unfinished lane change fails
     initial_speed: float = 0.08  # m/s, the same for every learner (as in the paper)
     start_jitter: float = 0.15  # m: learners start uniformly this far around their departPos
+    lateral_jitter: float = 0.0  # m: ... and this far off the lane centre
+    yaw_jitter: float = 0.0  # rad: ... turned up to this much from the lane direction
     keep_lane_literal: bool = False  # the paper's keep lane: hold v and ω of the last step
     skill_options: tuple[int, ...] = (0, 1, 2, 3)  # skill level: options drawn for the agents
     physics_hz: float = 60.0
@@ -65,7 +67,7 @@ class EnvConfig:
     collision_penalty: float = 20.0
     goal_reward: float = 20.0
     lane_change_reward: float = 20.0
-    v_ref: float = 0.1
+    travel_per_m: float = 10.0
     sumo_backend: str = "auto"
     sumo_warnings: bool = False
     render_width: int = 960
@@ -74,7 +76,7 @@ class EnvConfig:
 
     @property
     def reward(self) -> RewardConfig:
-        return RewardConfig(self.alpha, self.beta, self.collision_penalty, self.goal_reward, self.lane_change_reward, self.v_ref)
+        return RewardConfig(self.alpha, self.beta, self.collision_penalty, self.goal_reward, self.lane_change_reward, self.travel_per_m)
 
 
 def make_config(**kwargs) -> EnvConfig:
@@ -130,6 +132,7 @@ class HeroParallelEnv(ParallelEnv):
         self.cosim: CoSim | None = None
         self.frame_callback = None  # called with the env after every control step (videos)
         self._renderer = None
+        self._teacher = None
         self._reset_state()
 
     # -- spaces -------------------------------------------------------------------------------
@@ -142,6 +145,7 @@ class HeroParallelEnv(ParallelEnv):
             return spaces.Dict({
                 "image": spaces.Box(0, 255, (s, s, 3), np.uint8), "speed": speed, "lane": lane,
                 "option": spaces.Box(0.0, 1.0, (N_OPTIONS,), np.float32),
+                "direction": spaces.Box(-1.0, 1.0, (1,), np.float32),  # lane change: +1 left, -1 right
             })  # fmt: skip
         return spaces.Dict({
             "lidar": spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32), "speed": speed, "lane": lane,
@@ -245,9 +249,13 @@ class HeroParallelEnv(ParallelEnv):
             infos[a] = self._info(a, 1, terms[a]["skill"])
             infos[a]["option_ended"] = o.ended
             infos[a]["option_terminal"] = o.terminal
+            infos[a]["option_steps"] = o.steps
             if o.ended and not (terminated or truncated):  # next option for this agent
                 self.option_states[a] = self._begin(a, Option(int(self.rng.choice(self.cfg.skill_options))))
         obs = self._observe(self.agents)
+        if not (terminated or truncated):
+            for a, cmd in self.expert_actions().items():  # the scripted teacher, for warm starts
+                infos[a]["expert"] = cmd
         return self._finish(obs, r_l, infos, terminated, truncated)
 
     def _finish(self, obs, rewards, infos, terminated, truncated):
@@ -291,6 +299,13 @@ class HeroParallelEnv(ParallelEnv):
         return r_h, r_l, terms, terminated, truncated
 
     # -- helpers ------------------------------------------------------------------------------------
+    def expert_actions(self) -> dict[str, tuple[float, float]]:
+        """What the scripted skills would command now, for every live agent's running option."""
+        teacher = self._teacher
+        if teacher is None:
+            teacher = self._teacher = ScriptedSkills(self.geometry, keep_lane_literal=self.cfg.keep_lane_literal)
+        return teacher.act(self.agents, self.cosim.learners, self.option_states, {a: self._last_lane[a] for a in self.agents})
+
     def needs_decision(self, agent: str) -> bool:
         return self.level == "option" and self._decide.get(agent, False)
 
@@ -351,7 +366,10 @@ class HeroParallelEnv(ParallelEnv):
             else:
                 s = nominal
             placed.append((lane.id, s, L))
-            x, y, yaw = geo.pose_at(lane.id, s)
+            offset = self.rng.uniform(-cfg.lateral_jitter, cfg.lateral_jitter) if cfg.lateral_jitter else 0.0
+            x, y, yaw = geo.pose_at(lane.id, s, offset)
+            if cfg.yaw_jitter:
+                yaw += self.rng.uniform(-cfg.yaw_jitter, cfg.yaw_jitter)
             starts[spec.id] = (x, y, yaw, cfg.initial_speed)
         return starts
 
@@ -401,7 +419,8 @@ class HeroParallelEnv(ParallelEnv):
         learners = self.cosim.learners
         return {
             a: {"image": images[a], "speed": np.array([learners[a].speed], np.float32),
-                "lane": self._lane_onehot(learners[a]), "option": self._option_onehot(a)}
+                "lane": self._lane_onehot(learners[a]), "option": self._option_onehot(a),
+                "direction": np.array([self.option_states[a].direction if self.option_states.get(a) else 0], np.float32)}
             for a in ids
         }  # fmt: skip
 

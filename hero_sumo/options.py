@@ -117,9 +117,10 @@ def update(state: OptionState, lane_index: int, lane_offset: float, heading_erro
 
 
 def clip_to_bounds(option_state: OptionState, v: float, omega: float) -> tuple[float, float]:
-    """Clip a command to the running option's bounds (ω mirrored for a rightward lane change)."""
+    """Clip a command to the running option's bounds (ω mirrored for a rightward lane change).
+    Keep lane holds the speed it inherited: its v is always ``v_hold``."""
     b = BOUNDS[option_state.option]
-    v = min(max(v, b.v[0]), b.v[1])
+    v = option_state.v_hold if option_state.option == Option.KEEP_LANE else min(max(v, b.v[0]), b.v[1])
     sign = option_state.direction if option_state.option == Option.LANE_CHANGE and option_state.direction else 1
     omega = sign * min(max(sign * omega, b.omega[0]), b.omega[1])
     return v, omega

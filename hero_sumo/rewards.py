@@ -25,12 +25,13 @@ class RewardConfig:
     collision_penalty: float = 20.0  # the paper's -20
     goal_reward: float = 20.0
     lane_change_reward: float = 20.0  # the paper's ±20
-    v_ref: float = 0.1  # m/s; r_travel = progress / (v_ref·dt), about 1 per step at v_ref
+    travel_per_m: float = 10.0  # r_travel per metre of progress along the lane (0.2 per step at 0.1 m/s)
 
 
 def travel(progress: float, dt: float, cfg: RewardConfig) -> float:
-    """Progress along the lane in one step, normalised so driving at v_ref earns 1."""
-    return progress / (cfg.v_ref * dt)
+    """Progress along the lane in one step. It stays small beside the ±20 terms: with larger
+    scales, driving fast and straight outscores finishing a lane change."""
+    return progress * cfg.travel_per_m
 
 
 def team_reward_terms(progress: float, collided: bool, succeeded: bool, dt: float, cfg: RewardConfig) -> dict[str, float]:

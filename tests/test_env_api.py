@@ -100,7 +100,7 @@ def test_skill_level_rewards_are_the_intrinsic_rewards():
     assert obs["learner_0"]["image"].shape == (64, 64, 3) and obs["learner_0"]["option"].tolist() == [1, 0, 0, 0]
     _, rew, _, _, infos = env.step({a: np.array([0.08, 0.0]) for a in env.agents})
     t = infos["learner_0"]["reward_terms"]
-    assert set(t) == {"deviate", "travel"} and -0.2 < t["deviate"] <= 0 and 0.6 < t["travel"] < 1.0
+    assert set(t) == {"deviate", "travel"} and -0.2 < t["deviate"] <= 0 and 0.12 < t["travel"] < 0.2
     assert rew["learner_0"] == pytest.approx(0.5 * t["deviate"] + 0.5 * t["travel"])
     env.close()
 

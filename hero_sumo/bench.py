@@ -1,0 +1,143 @@
+"""python -m hero_sumo.bench [SCENARIO] [--steps N] [--json]
+
+Throughput of the co-simulation against its own floor, measured in one run.
+
+The workload: the skill-level env of the scenario (default scenarios/merge.sumocfg) driven by
+in-bounds random (v, ω), every learner with a 64x64 camera (the observation) and a 360-ray lidar
+scan each step. The floor: the same steps' components each timed alone, on the same states: SUMO
+step, Bullet physics for dt, the camera renders, the lidar batch. Prints a table, then one JSON
+line: {"steps_per_s", "floor_steps_per_s", "ratio", "components": {name: ms_per_step}, "config"}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "merge.sumocfg"
+
+
+def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int = 64, rays: int = 360) -> dict:
+    from .env import parallel_env
+
+    env = parallel_env(scenario, level="skill", seed=seed, camera_size=camera, lidar_rays=rays, time_limit=10**6)
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    cs = env.unwrapped.cosim
+    agents = list(env.agents)
+    space = env.action_space(agents[0])
+
+    def actions():
+        return {a: rng.uniform(space.low, space.high).astype(np.float32) for a in agents}
+
+    def step() -> float:
+        """One env step plus a lidar scan; an ended episode is reset, and that time returned."""
+        env.step(actions())
+        cs.scan(agents)
+        if env.agents:
+            return 0.0
+        r0 = time.perf_counter()
+        env.reset()
+        return time.perf_counter() - r0
+
+    for _ in range(20):  # warm up
+        step()
+    # 1. the real thing (resets after crashes excluded: they are timed apart)
+    t0 = time.perf_counter()
+    resets = sum(step() for _ in range(steps))
+    total = time.perf_counter() - t0 - resets
+    # 2. the floor: each component alone, same number of steps, from the same kind of state
+    world, sumo = cs.world, cs.sumo
+    comp = {}
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        world.step(cs.dt)
+    comp["physics"] = time.perf_counter() - t0
+    poses = [cs._bullet_poses[a] for a in agents]
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        for p in poses:
+            cs.camera.render(p)
+    comp["cameras"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        cs.lidar.scan(poses)
+    comp["lidar"] = time.perf_counter() - t0
+    moves = {}
+    for a in agents:
+        x, y, yaw = cs._bullet_poses[a]
+        moves[a] = (*cs.frame.bullet_to_sumo(x, y, yaw, cs.specs[a].length), 0.05)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        sumo.step(moves)
+    comp["sumo"] = time.perf_counter() - t0
+    env.close()
+    floor = sum(comp.values())
+    ms = {k: v / steps * 1e3 for k, v in comp.items()}
+    ms["overhead (sync, rewards, obs)"] = max(0.0, (total - floor) / steps * 1e3)
+    return {
+        "steps_per_s": steps / total,
+        "floor_steps_per_s": steps / floor,
+        "ratio": floor / total,
+        "components": ms,
+        "config": {"scenario": str(scenario), "steps": steps, "agents": len(agents), "camera": f"{camera}x{camera}",
+                   "lidar_rays": rays, "dt": cs.dt, "physics_hz": env.unwrapped.cfg.physics_hz},
+    }
+
+
+def reset_times(scenario=DEFAULT_SCENARIO, repeats: int = 20) -> dict:
+    """Mean ms of SUMO's reset strategies: load with a new seed, and loadState of the start."""
+    from .scenario import Scenario
+    from .sumo_sim import SumoSimulation
+
+    sim = SumoSimulation(Scenario.load(scenario))
+    try:
+        sim.reset(0)
+        out = {}
+        for name, seed_of in (("load (reseed)", lambda i: i), ("loadState", lambda i: None)):
+            t0 = time.perf_counter()
+            for i in range(repeats):
+                sim.reset(seed_of(i))
+            out[name] = (time.perf_counter() - t0) / repeats * 1e3
+    finally:
+        sim.close()
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m hero_sumo.bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO))
+    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="print only the JSON line")
+    args = p.parse_args(argv)
+    from .scenario import ScenarioError
+
+    try:
+        r = run(args.scenario, steps=args.steps, seed=args.seed)
+        r["reset_ms"] = reset_times(args.scenario)
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not args.json:
+        print(f"{r['config']['agents']} learners, camera {r['config']['camera']}, lidar {r['config']['lidar_rays']} rays, "
+              f"dt {r['config']['dt']} s, {args.steps} steps")
+        print("| component | ms per step |")
+        print("|---|---|")
+        for k, v in r["components"].items():
+            print(f"| {k} | {v:.3f} |")
+        print(f"| **env step** | {1e3 / r['steps_per_s']:.3f} |")
+        print(f"steps/s {r['steps_per_s']:.1f}, floor {r['floor_steps_per_s']:.1f} steps/s, ratio {r['ratio']:.2f}")
+        print("reset: " + ", ".join(f"{k} {v:.2f} ms" for k, v in r["reset_ms"].items()))
+    print(json.dumps(r))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,76 @@
+"""python -m hero_sumo.evaluate RUN_DIR [--episodes N] [--scenario S] [--video out.mp4]
+
+Greedy evaluation of a run's best checkpoint on fixed evaluation seeds; prints the paper's metrics
+and writes eval.json (eval_<scenario>.json when evaluated on another scenario)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from .scenario import Scenario, ScenarioError
+
+
+def format_table(rows: dict[str, dict]) -> str:
+    head = "| policy | episodes | collision rate | success rate | mean speed (m/s) | mean episode reward |"
+    lines = [head, "|---|---|---|---|---|---|"]
+    for name, m in rows.items():
+        lines.append(f"| {name} | {m['episodes']} | {m['collision_rate']:.3f} | {m['success_rate']:.3f} | "
+                     f"{m['mean_speed']:.4f} | {m['mean_episode_reward']:.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m hero_sumo.evaluate", description=__doc__)
+    p.add_argument("run_dir")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--scenario", help="evaluate on another scenario than the one trained on")
+    p.add_argument("--checkpoint", default="best", choices=["best", "last"])
+    p.add_argument("--video", help="also write one greedy episode as .mp4 or .gif")
+    args = p.parse_args(argv)
+    from .learn.sac import load_skills
+    from .learn.trainer import EVAL_SEED0, config_from_json, evaluate_run, make_learner, option_env
+
+    run_dir = Path(args.run_dir)
+    try:
+        if not (run_dir / "config.json").exists():
+            raise FileNotFoundError(f"{run_dir}: not a run directory (no config.json)")
+        if args.scenario:
+            Scenario.load(args.scenario)
+        result = evaluate_run(run_dir, episodes=args.episodes, scenario=args.scenario, checkpoint=args.checkpoint)
+    except (ScenarioError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    name = "eval.json" if not args.scenario else f"eval_{Path(args.scenario).stem}.json"
+    tmp = run_dir / f".{name}.tmp"
+    tmp.write_text(json.dumps(result, indent=2))
+    os.replace(tmp, run_dir / name)
+    print(format_table({f"{result['algo']} ({result['checkpoint']})": result}))
+    print(f"written: {run_dir / name}")
+    if args.video:
+        from .learn.checkpoints import safe_load
+        from .render import record_episode, write_video
+
+        cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
+        skills = load_skills(Path(cfg.skills_file) if cfg.skills_file else run_dir / "skills.pt")
+        env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, render_mode="rgb_array")
+        learner = make_learner(cfg, env)
+        learner.load_state_dict(safe_load(run_dir / "checkpoints" / result["checkpoint"])["learner"])
+
+        def policy(e):
+            obs = e.unwrapped._obs_cache
+            deciding = [a for a in e.agents if e.unwrapped.needs_decision(a)]
+            return learner.act({a: learner.featurize(obs[a]) for a in deciding}, deciding, explore=False)
+
+        frames, episode = record_episode(env, policy, EVAL_SEED0)
+        env.close()
+        out = write_video(frames, args.video, fps=max(1, round(4 / env.dt)))
+        print(f"video: {out} ({len(frames)} frames, success={episode['success']}, collision={episode['collision']})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Everything that learns. Imports the environment, never the simulators."""

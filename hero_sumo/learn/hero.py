@@ -1,0 +1,328 @@
+"""Stage 2: HERO's high level — option selection with opponent models (paper §III-C, Algorithm 1).
+
+Each agent i keeps, on its own observation s = s_h^i (lidar, speed, lane, the others' last options):
+  opponent model  π̂_i(o_-i | s): one categorical per other agent, trained by
+                  L = -E[log π̂(o_-i | s) + λ H(π̂)]          on the options the others were seen to run;
+  critic          Q_i(s, o_i, o_-i): one head per own option, the others' options as one-hots;
+  actor           π_i(o_i | s, ô_-i): sees the opponent model's probabilities, never the true options.
+
+Transitions are option-level (SMDP), written when agent i's own option ends:
+  (s, o_i, o_-i, R = Σ_{j<k} γ^j r_j, s', k, d),  target  y = R + γ^k (1 - d) V(s'),
+  V(s') = Σ_{o'_i} π_i(o'_i | s', π̂(s')) Σ_{o'_-i} Π_j π̂_j(o'_j | s') Q'_i(s', o'_i, o'_-i)
+— the expectation over the opponent model taken exactly over the joint options of the others
+(4^(N-1) of them; beyond ``exact_max`` the probabilities are fed to the critic instead, as the
+paper describes). d is 1 only for a termination (collision, off road, task done), never a time limit.
+The actor follows the policy gradient with the critic (paper eq. for ∇J), in its all-option form
+Σ_o π(o|s) Q(s, o, o_-i) (the same expectation with lower variance), plus an entropy bonus.
+
+``opponent_model=False`` is the ablation "hero-noom": the actor sees no predictions and the
+target uses the others' options as last observed.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..options import N_OPTIONS
+from .buffers import ReplayBuffer
+from .networks import mlp, polyak_update
+
+
+@dataclass
+class HeroConfig:
+    """Defaults are the paper's Table I where it has the value."""
+
+    buffer_size: int = 100_000  # paper
+    batch_size: int = 1024  # paper
+    lr: float = 0.01  # paper (critic and opponent model)
+    actor_lr: float = 1e-3  # paper: 0.01 for all; at 0.01 the actor collapsed to one option within ~100 updates
+    gamma: float = 0.95  # paper, per option-level step
+    hidden: int = 32  # paper
+    tau: float = 0.01  # paper (target network update rate, every update)
+    entropy_coef: float = 0.3  # actor entropy bonus (the actor tends to softmax(Q / coef)); not in the paper
+    opp_entropy: float = 0.01  # λ of the opponent model's loss; the paper does not give it
+    learning_starts: int = 256  # transitions per agent before updates begin
+    update_every: int = 1  # option-level steps between updates
+    grad_clip: float = 1.0
+    opponent_model: bool = True
+    exact_max: int = 256  # enumerate joint opponent options up to this many
+    lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
+    imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
+
+
+def flatten_obs(o: dict, sectors: int = 0) -> np.ndarray:
+    """[lidar (min-pooled into ``sectors``), speed x5, lane one-hot, the others' options]: the
+    others' options stay last (``store`` reads them from the tail)."""
+    lidar = o["lidar"]
+    if sectors and len(lidar) % sectors == 0:
+        lidar = lidar.reshape(sectors, -1).min(axis=1)
+    return np.concatenate([lidar, o["speed"] * 5.0, o["lane"], o["others"]]).astype(np.float32)
+
+
+def obs_dim_of(space, sectors: int = 0) -> int:
+    """Length of ``flatten_obs`` for an option-level observation space."""
+    sp = space.spaces
+    lidar = sp["lidar"].shape[0]
+    lidar = sectors if sectors and lidar % sectors == 0 else lidar
+    return lidar + 1 + sp["lane"].shape[0] + sp["others"].shape[0]
+
+
+def onehots(options, n_others: int) -> np.ndarray:
+    v = np.zeros(n_others * N_OPTIONS, np.float32)
+    for j, o in enumerate(options):
+        if o >= 0:
+            v[j * N_OPTIONS + int(o)] = 1.0
+    return v
+
+
+class SMDPAccumulator:
+    """Sums one agent's rewards over its running option: R = Σ_j γ^j r_j, k = steps so far."""
+
+    def __init__(self, gamma: float):
+        self.gamma = gamma
+        self.start = None
+
+    def begin(self, obs: np.ndarray, option: int, others: np.ndarray) -> None:
+        self.start = (obs, option, others)
+        self.ret, self.k = 0.0, 0
+
+    def add(self, reward: float) -> None:
+        self.ret += self.gamma**self.k * reward
+        self.k += 1
+
+    def close(self, next_obs: np.ndarray, terminated: bool) -> dict:
+        """The transition; ``terminated`` False for a time limit (bootstrapped with γ^k)."""
+        obs, option, others = self.start
+        self.start = None
+        return {"obs": obs, "option": option, "others": others, "ret": self.ret, "next_obs": next_obs,
+                "k": self.k, "done": float(terminated)}
+
+
+def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:
+    """V(s') = Σ_a π(a|s') Σ_{o_-i} Π_j p_j(o_j) Q'(s', a, o_-i), exact over the joint options.
+
+    q_target(obs, others_onehot) -> (B, N_OPTIONS), or a critic with ``forward_combos``;
+    pi_next (B, A); opp_probs (B, M, A)."""
+    b, m, a = opp_probs.shape
+    if m == 0:
+        return (pi_next * q_target(obs_next, obs_next.new_zeros(b, 0))).sum(-1)
+    combos = torch.tensor(list(itertools.product(range(a), repeat=m)))  # (C, M)
+    c = len(combos)
+    weights = opp_probs[:, torch.arange(m)[None, :], combos].prod(-1)  # (B, C)
+    others = F.one_hot(combos, a).float().reshape(c, m * a)  # (C, M*A)
+    if hasattr(q_target, "forward_combos"):
+        q = q_target.forward_combos(obs_next, others)  # (B, C, A)
+    else:
+        q = q_target(obs_next.repeat_interleave(c, 0), others.repeat(b, 1)).reshape(b, c, a)
+    q_expect = (weights[..., None] * q).sum(1)  # (B, A)
+    return (pi_next * q_expect).sum(-1)
+
+
+class _Critic(torch.nn.Module):
+    def __init__(self, obs_dim, others_dim, hidden):
+        super().__init__()
+        self.net = mlp([obs_dim + others_dim, hidden, hidden, N_OPTIONS])
+
+    def forward(self, obs, others):
+        return self.net(torch.cat([obs, others], -1))
+
+    def forward_combos(self, obs: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+        """Q for every (sample, joint option) pair, (B, C, A). The first layer is linear, so
+        W [s, o] = W_s s + W_o o is formed once per sample and once per joint option."""
+        first = self.net[0]
+        d = obs.shape[1]
+        h = (obs @ first.weight[:, :d].T + first.bias)[:, None, :] + (others @ first.weight[:, d:].T)[None, :, :]
+        return self.net[1:](h)
+
+
+class HeroAgent:
+    """The three networks of one agent and their updates."""
+
+    def __init__(self, obs_dim: int, n_others: int, cfg: HeroConfig):
+        self.cfg = cfg
+        self.m = n_others
+        od = n_others * N_OPTIONS
+        h = cfg.hidden
+        self.opp = mlp([obs_dim, h, h, od]) if n_others else None
+        self.actor = mlp([obs_dim + od, h, h, N_OPTIONS])
+        self.critic = _Critic(obs_dim, od, h)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        params = [*self.actor.parameters()]
+        self.actor_opt = torch.optim.Adam(params, lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
+        self.opp_opt = torch.optim.Adam(self.opp.parameters(), lr=cfg.lr) if self.opp is not None else None
+        self.imitation_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.imitation_lr)
+
+    def imitate(self, obs: np.ndarray, option: np.ndarray) -> float:
+        """Warm start: one cross-entropy step of the actor toward a teacher's options."""
+        logp = torch.log(self.policy(torch.as_tensor(obs)) + 1e-8)
+        loss = F.nll_loss(logp, torch.as_tensor(option).long())
+        self.imitation_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.imitation_opt.step()
+        return loss.item()
+
+    def opp_probs(self, obs: torch.Tensor) -> torch.Tensor:
+        """π̂(o_-i | s) as (B, M, A)."""
+        if self.opp is None:
+            return obs.new_zeros(obs.shape[0], 0, N_OPTIONS)
+        return F.softmax(self.opp(obs).reshape(-1, self.m, N_OPTIONS), -1)
+
+    def policy(self, obs: torch.Tensor) -> torch.Tensor:
+        """π(o_i | s, ô_-i) probabilities; the ablation feeds zeros for the predictions."""
+        if self.cfg.opponent_model and self.m:
+            pred = self.opp_probs(obs).detach().reshape(obs.shape[0], -1)
+        else:
+            pred = obs.new_zeros(obs.shape[0], self.m * N_OPTIONS)
+        return F.softmax(self.actor(torch.cat([obs, pred], -1)), -1)
+
+    def update(self, batch: dict, opp_batch: dict | None) -> dict[str, float]:
+        cfg = self.cfg
+        t = {k: torch.as_tensor(v) for k, v in batch.items()}
+        out = {}
+        # opponent model: log-likelihood of the others' options + entropy bonus
+        if self.opp is not None and opp_batch is not None and cfg.opponent_model:
+            ob = torch.as_tensor(opp_batch["obs"])
+            seen = torch.as_tensor(opp_batch["others_idx"]).long()  # (B, M)
+            logits = self.opp(ob).reshape(-1, self.m, N_OPTIONS)
+            logp = F.log_softmax(logits, -1)
+            nll = -logp.gather(-1, seen[..., None]).squeeze(-1).mean()
+            entropy = -(logp.exp() * logp).sum(-1).mean()
+            loss = nll - cfg.opp_entropy * entropy
+            self.opp_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(self.opp.parameters(), cfg.grad_clip)
+            self.opp_opt.step()
+            out.update(opp_loss=nll.item(), opp_acc=(logits.argmax(-1) == seen).float().mean().item())
+        # critic: SMDP target with γ^k, expectation over the opponent model
+        with torch.no_grad():
+            pi_next = self.policy(t["next_obs"])
+            if cfg.opponent_model and self.m and N_OPTIONS**self.m <= cfg.exact_max:
+                v_next = expected_next_value(self.critic_target, pi_next, self.opp_probs(t["next_obs"]), t["next_obs"])
+            else:  # the others' options as last observed (ablation), or the probabilities as input
+                others_next = (self.opp_probs(t["next_obs"]).reshape(len(pi_next), -1) if cfg.opponent_model and self.m
+                               else t["next_others"])
+                v_next = (pi_next * self.critic_target(t["next_obs"], others_next)).sum(-1)
+            y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * v_next
+        q_all = self.critic(t["obs"], t["others"])
+        q = q_all.gather(-1, t["option"].long()[:, None]).squeeze(-1)
+        critic_loss = F.mse_loss(q, y)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.grad_clip)
+        self.critic_opt.step()
+        # actor: Σ_o π(o|s, ô_-i) Q(s, o, o_-i) + entropy
+        pi = self.policy(t["obs"])
+        q_det = q_all.detach()
+        entropy = -(pi * torch.log(pi + 1e-8)).sum(-1).mean()
+        actor_loss = -(pi * q_det).sum(-1).mean() - cfg.entropy_coef * entropy
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
+        self.actor_opt.step()
+        polyak_update(self.critic, self.critic_target, cfg.tau)
+        out.update(critic_loss=critic_loss.item(), actor_loss=actor_loss.item(), policy_entropy=entropy.item())
+        return out
+
+    def modules(self) -> dict:
+        mods = {"actor": self.actor, "critic": self.critic, "critic_target": self.critic_target,
+                "actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
+        if self.opp is not None:
+            mods.update(opp=self.opp, opp_opt=self.opp_opt)
+        return mods
+
+
+class Hero:
+    """All agents' HERO learners behind the interface the trainer drives (shared by the baselines):
+    ``act``, ``store``, ``store_opponents``, ``update``, ``state_dict``/``load_state_dict``."""
+
+    name = "hero"
+    config_class = HeroConfig
+
+    def __init__(self, agents: list[str], obs_dim: int, cfg: HeroConfig, seed: int = 0):
+        self.cfg = cfg
+        self.agents = list(agents)
+        self.rng = np.random.default_rng(seed)
+        torch.manual_seed(seed)
+        m = len(agents) - 1
+        self.learners = {a: HeroAgent(obs_dim, m, cfg) for a in agents}
+        spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "others": ((m * N_OPTIONS,), np.float32),
+                "ret": ((), np.float32), "next_obs": ((obs_dim,), np.float32), "next_others": ((m * N_OPTIONS,), np.float32),
+                "k": ((), np.float32), "done": ((), np.float32)}
+        self.buffers = {a: ReplayBuffer(cfg.buffer_size, spec) for a in agents}
+        self.opp_buffers = {a: ReplayBuffer(cfg.buffer_size, {"obs": ((obs_dim,), np.float32), "others_idx": ((m,), np.int64)})
+                            for a in agents}
+        self.demos = {a: ReplayBuffer(20_000, {"obs": ((obs_dim,), np.float32), "option": ((), np.int64)}) for a in agents}
+        self.steps = 0
+
+    def featurize(self, o: dict) -> np.ndarray:
+        return flatten_obs(o, self.cfg.lidar_sectors)
+
+    def store_demo(self, agent: str, obs: np.ndarray, option: int) -> None:
+        self.demos[agent].add(obs=obs, option=option)
+
+    def imitate(self, updates: int, batch: int = 256) -> float:
+        """Fit every agent's actor to the stored teacher options; returns the last mean loss."""
+        losses = []
+        for _ in range(updates):
+            losses = [self.learners[a].imitate(**self.demos[a].sample(batch, self.rng)) for a in self.agents
+                      if len(self.demos[a])]
+        return float(np.mean(losses)) if losses else float("nan")
+
+    @torch.no_grad()
+    def act(self, obs: dict[str, np.ndarray], deciding: list[str], explore: bool) -> dict[str, int]:
+        out = {}
+        for a in deciding:
+            p = self.learners[a].policy(torch.as_tensor(obs[a])[None])[0].numpy()
+            out[a] = int(self.rng.choice(N_OPTIONS, p=p / p.sum())) if explore else int(p.argmax())
+        return out
+
+    def store(self, agent: str, tr: dict) -> None:
+        """An SMDP transition; the others' options at s' are the tail of the flat observation."""
+        m = len(self.agents) - 1
+        next_others = tr["next_obs"][len(tr["next_obs"]) - m * N_OPTIONS:] if m else np.zeros(0, np.float32)
+        self.buffers[agent].add(next_others=next_others, **tr)
+
+    def store_opponents(self, agent: str, obs: np.ndarray, others_idx: np.ndarray) -> None:
+        self.opp_buffers[agent].add(obs=obs, others_idx=others_idx)
+
+    def update(self) -> dict[str, float]:
+        self.steps += 1
+        cfg = self.cfg
+        if self.steps % cfg.update_every:
+            return {}
+        stats: dict[str, list[float]] = {}
+        for a, learner in self.learners.items():
+            buf = self.buffers[a]
+            if len(buf) < cfg.learning_starts:
+                continue
+            opp = self.opp_buffers[a]
+            opp_batch = opp.sample(cfg.batch_size, self.rng) if len(opp) >= cfg.learning_starts else None
+            for k, v in learner.update(buf.sample(cfg.batch_size, self.rng), opp_batch).items():
+                stats.setdefault(k, []).append(v)
+        return {k: float(np.mean(v)) for k, v in stats.items()}
+
+    def state_dict(self, with_buffers: bool = False) -> dict:
+        state = {"agents": {a: {k: m.state_dict() for k, m in lr.modules().items()} for a, lr in self.learners.items()},
+                 "steps": self.steps, "rng": self.rng.bit_generator.state}
+        if with_buffers:
+            state["buffers"] = {a: b.state_dict() for a, b in self.buffers.items()}
+            state["opp_buffers"] = {a: b.state_dict() for a, b in self.opp_buffers.items()}
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        for a, mods in state["agents"].items():
+            for k, m in self.learners[a].modules().items():
+                m.load_state_dict(mods[k])
+        self.steps = state["steps"]
+        self.rng.bit_generator.state = state["rng"]
+        for a, b in state.get("buffers", {}).items():
+            self.buffers[a].load_state_dict(b)
+        for a, b in state.get("opp_buffers", {}).items():
+            self.opp_buffers[a].load_state_dict(b)

@@ -1,0 +1,169 @@
+"""The train / evaluate CLIs and the run directory, end to end on the smoke preset."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import MERGE, ROOT
+
+PY = [sys.executable, "-m"]
+
+
+def _run(args, **kw):
+    return subprocess.run(PY + args, cwd=ROOT, capture_output=True, text=True, timeout=600, **kw)
+
+
+def _rows(run_dir):
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("runs") / "smoke"
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--run-dir", str(run_dir), "--no-progress"])
+    assert out.returncode == 0, out.stderr[-3000:]
+    return run_dir
+
+
+def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
+    for name in ("config.json", "metrics.csv", "skills.pt", "eval.json", "curves.png", "checkpoints/last.pt",
+                 "checkpoints/best.pt"):
+        assert (smoke_run / name).exists(), name
+    assert any(p.name.startswith("events.out.tfevents") for p in (smoke_run / "tb").iterdir())
+    rows = _rows(smoke_run)
+    stages = [r["stage"] for r in rows]
+    assert "skills" in stages and [int(r["episode"]) for r in rows if r["stage"] == "option"] == [1, 2, 3, 4]
+    ev = json.loads((smoke_run / "eval.json").read_text())
+    for k in ("collision_rate", "success_rate", "mean_speed", "mean_episode_reward"):
+        assert 0 <= ev[k] if k != "mean_episode_reward" else np.isfinite(ev[k])
+    assert ev["episodes"] == 3
+    cfg = json.loads((smoke_run / "config.json").read_text())
+    assert cfg["preset"] == "smoke" and cfg["learner_resolved"]["hidden"] == 32
+    assert (smoke_run / "checkpoints" / "last.pt").stat().st_size < 5_000_000
+
+
+def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path):
+    run_dir = tmp_path / "stage2"
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", "hero-noom", "--skills",
+                str(smoke_run / "skills.pt"), "--run-dir", str(run_dir), "--episodes", "2", "--no-progress"])
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert not (run_dir / "skills.pt").exists()  # stage 1 skipped
+    assert {r["stage"] for r in _rows(run_dir)} == {"option"}
+    out = _run(["hero_sumo.evaluate", str(smoke_run), "--episodes", "2"])
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "| hero" in out.stdout and json.loads((smoke_run / "eval.json").read_text())["episodes"] == 2
+
+
+def test_evaluate_on_another_scenario(smoke_run, tmp_path, nets):
+    from helpers import write_scenario
+
+    vehicles = "".join(
+        f'<vehicle id="learner_{i}" type="robot" route="r" depart="0" departLane="{lane}" departPos="{pos}"/>'
+        for i, (lane, pos) in enumerate([(0, 1.2), (1, 0.9), (1, 1.9)])
+    ) + '<vehicle id="blocker" type="plodder" route="r" depart="0" departLane="0" departPos="2.4" departSpeed="0.03"/>'
+    cfg = write_scenario(tmp_path, nets["curved"], vehicles)
+    out = _run(["hero_sumo.evaluate", str(smoke_run), "--episodes", "2", "--scenario", str(cfg)])
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert json.loads((smoke_run / "eval_s.json").read_text())["scenario"] == str(cfg)
+
+
+def test_resume_after_a_kill_has_no_duplicated_or_missing_rows(smoke_run, tmp_path):
+    run_dir = tmp_path / "killed"
+    args = PY + ["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(smoke_run / "skills.pt"),
+                 "--run-dir", str(run_dir), "--episodes", "8", "--no-progress"]
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (run_dir / "checkpoints" / "resume.pt").exists():
+        time.sleep(0.2)
+    time.sleep(1.5)  # a little past the checkpoint: rows after it must not be duplicated
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert (run_dir / "checkpoints" / "last.pt").exists()
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(smoke_run / "skills.pt"),
+                "--run-dir", str(run_dir), "--episodes", "8", "--resume", "--no-progress"])
+    assert out.returncode == 0, out.stderr[-3000:]
+    episodes = [int(r["episode"]) for r in _rows(run_dir) if r["stage"] == "option"]
+    assert episodes == list(range(1, 9))
+
+
+def test_starting_over_an_existing_run_is_refused(smoke_run):
+    before = (smoke_run / "metrics.csv").read_bytes()
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--run-dir", str(smoke_run)])
+    assert out.returncode == 2 and "--resume" in out.stderr
+    assert (smoke_run / "metrics.csv").read_bytes() == before  # nothing written over
+
+
+@pytest.mark.parametrize("bad", ["scenarios/nope.sumocfg", "README.md"])
+def test_bad_scenario_is_one_line_and_exit_status_2(bad, tmp_path):
+    out = _run(["hero_sumo.train", bad, "--preset", "smoke", "--run-dir", str(tmp_path / "r")])
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in out.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(smoke_run, tmp_path, monkeypatch):
+    from hero_sumo.learn import trainer
+    from hero_sumo.learn.checkpoints import NonFiniteLoss
+    from hero_sumo.learn.hero import Hero
+
+    calls = {"n": 0}
+    real_update = Hero.update
+
+    def poisoned(self):
+        calls["n"] += 1
+        out = real_update(self)
+        if calls["n"] > 60:  # after the first checkpoints
+            out = {**out, "critic_loss": float("nan")}
+        return out
+
+    monkeypatch.setattr(Hero, "update", poisoned)
+    cfg = trainer.make_config(str(MERGE), "smoke", episodes=20, skills_file=str(smoke_run / "skills.pt"))
+    run_dir = tmp_path / "nan"
+    with pytest.raises(NonFiniteLoss, match="critic_loss"):
+        trainer.train(cfg, run_dir, progress=False)
+    last = run_dir / "checkpoints" / "last.pt"
+    assert last.exists()
+    from hero_sumo.learn.checkpoints import safe_load
+
+    state = safe_load(last)
+    assert 1 <= state["episode"] < 20
+    assert not any(p.name.endswith(".tmp") for p in (run_dir / "checkpoints").iterdir())
+
+
+def test_done_masks_separate_termination_from_truncation(smoke_run):
+    """A time limit is stored with done = 0 (bootstrapped), a crash with done = 1."""
+    import hero_sumo
+    from hero_sumo.learn.hero import Hero, HeroConfig, obs_dim_of
+    from hero_sumo.learn.sac import LearnedSkills, load_skills
+    from hero_sumo.learn.trainer import run_episode
+
+    skills = LearnedSkills(load_skills(smoke_run / "skills.pt"))
+
+    class Scripted(Hero):
+        def __init__(self, option, *a, **k):
+            super().__init__(*a, **k)
+            self.option = option
+
+        def act(self, obs, deciding, explore):
+            return {a: self.option for a in deciding}
+
+    for option, time_limit, expect_done in ((0, 3.0, 0.0), (2, 40.0, 1.0)):  # keep lane until the limit; speed into the blocker
+        env = hero_sumo.parallel_env(MERGE, level="option", seed=0, skills=skills, time_limit=time_limit)
+        dim = obs_dim_of(env.observation_space("learner_0"), HeroConfig().lidar_sectors)
+        learner = Scripted(option, env.possible_agents, dim, HeroConfig(learning_starts=10**9), seed=0)
+        episode, _ = run_episode(env, learner, seed=0, explore=False, train=True)
+        env.close()
+        buf = learner.buffers["learner_0"]
+        assert len(buf) >= 1
+        last = buf.data["done"][buf.size - 1]
+        assert last == expect_done, (option, episode)
+        assert buf.data["done"][: buf.size - 1].sum() == 0  # only the final transition can be terminal
+        assert episode["collision"] == bool(expect_done)
