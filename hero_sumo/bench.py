@@ -1,4 +1,4 @@
-"""python -m hero_sumo.bench [SCENARIO] [--steps N] [--json]
+"""python -m hero_sumo.bench [SCENARIO] [--steps N] [--workers N] [--json]
 
 Throughput of the co-simulation against its own floor, measured in one run.
 
@@ -22,10 +22,12 @@ import numpy as np
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "merge.sumocfg"
 
 
-def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int = 64, rays: int = 360) -> dict:
+def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int = 64, rays: int = 360,
+        lidar_threads: int = 0) -> dict:
     from .env import parallel_env
 
-    env = parallel_env(scenario, level="skill", seed=seed, camera_size=camera, lidar_rays=rays, time_limit=10**6)
+    env = parallel_env(scenario, level="skill", seed=seed, camera_size=camera, lidar_rays=rays, time_limit=10**6,
+                       lidar_threads=lidar_threads)
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
     cs = env.unwrapped.cosim
@@ -90,6 +92,28 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
     }
 
 
+def _worker(args) -> float:
+    scenario, steps, seed = args
+    import torch
+
+    torch.set_num_threads(1)
+    return run(scenario, steps=steps, seed=seed, lidar_threads=1)["steps_per_s"]
+
+
+def scaling(scenario=DEFAULT_SCENARIO, steps: int = 300, workers: int = 2) -> dict:
+    """Env steps/s of one worker process alone, then of ``workers`` processes at once (each its own
+    SUMO and Bullet, one lidar thread), in the same invocation."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        one = pool.map(_worker, [(scenario, steps, 0)])[0]
+    with ctx.Pool(workers) as pool:
+        many = pool.map(_worker, [(scenario, steps, i) for i in range(workers)])
+    return {"workers": workers, "one_worker_steps_per_s": one, "total_steps_per_s": float(sum(many)),
+            "speedup": float(sum(many)) / one}
+
+
 def reset_times(scenario=DEFAULT_SCENARIO, repeats: int = 20) -> dict:
     """Mean ms of SUMO's reset strategies: load with a new seed, and loadState of the start."""
     from .scenario import Scenario
@@ -115,6 +139,7 @@ def main(argv=None) -> int:
     p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO))
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1, help="also measure N worker processes at once against one")
     p.add_argument("--json", action="store_true", help="print only the JSON line")
     args = p.parse_args(argv)
     from .scenario import ScenarioError
@@ -122,6 +147,8 @@ def main(argv=None) -> int:
     try:
         r = run(args.scenario, steps=args.steps, seed=args.seed)
         r["reset_ms"] = reset_times(args.scenario)
+        if args.workers > 1:
+            r["scaling"] = scaling(args.scenario, steps=args.steps, workers=args.workers)
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -135,6 +162,10 @@ def main(argv=None) -> int:
         print(f"| **env step** | {1e3 / r['steps_per_s']:.3f} |")
         print(f"steps/s {r['steps_per_s']:.1f}, floor {r['floor_steps_per_s']:.1f} steps/s, ratio {r['ratio']:.2f}")
         print("reset: " + ", ".join(f"{k} {v:.2f} ms" for k, v in r["reset_ms"].items()))
+        if "scaling" in r:
+            sc = r["scaling"]
+            print(f"workers: 1 -> {sc['one_worker_steps_per_s']:.1f} steps/s, {sc['workers']} -> "
+                  f"{sc['total_steps_per_s']:.1f} steps/s ({sc['speedup']:.2f}x)")
     print(json.dumps(r))
     return 0
 

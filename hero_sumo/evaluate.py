@@ -30,6 +30,7 @@ def main(argv=None) -> int:
     p.add_argument("--scenario", help="evaluate on another scenario than the one trained on")
     p.add_argument("--checkpoint", default="best", choices=["best", "last"])
     p.add_argument("--video", help="also write one greedy episode as .mp4 or .gif")
+    p.add_argument("--rule", action="store_true", help="also evaluate the rule policy on the run's skills (eval_rule.json)")
     args = p.parse_args(argv)
     from .learn.sac import load_skills
     from .learn.trainer import EVAL_SEED0, config_from_json, evaluate_run, make_learner, option_env
@@ -48,7 +49,15 @@ def main(argv=None) -> int:
     tmp = run_dir / f".{name}.tmp"
     tmp.write_text(json.dumps(result, indent=2))
     os.replace(tmp, run_dir / name)
-    print(format_table({f"{result['algo']} ({result['checkpoint']})": result}))
+    rows = {f"{result['algo']} ({result['checkpoint']})": result}
+    if args.rule:
+        from .learn.trainer import evaluate_rule_policy
+
+        rule = evaluate_rule_policy(run_dir, episodes=args.episodes, scenario=args.scenario)
+        rname = "eval_rule.json" if not args.scenario else f"eval_rule_{Path(args.scenario).stem}.json"
+        (run_dir / rname).write_text(json.dumps(rule, indent=2))
+        rows["rule policy (same skills)"] = rule
+    print(format_table(rows))
     print(f"written: {run_dir / name}")
     if args.video:
         from .learn.checkpoints import safe_load

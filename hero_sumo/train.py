@@ -25,7 +25,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run-dir", help="default: runs/<scenario>-<algo>-<preset>-s<seed>")
     p.add_argument("--skills", help="a skills.pt from an earlier run: skip stage 1")
     p.add_argument("--skills-scenario", help="scenario for stage 1 (default: skills.sumocfg beside SCENARIO)")
+    p.add_argument("--warm-start", type=int, help="episodes of the rule policy that warm-start stage 2 (0: from scratch)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
+    p.add_argument("--workers", type=int, default=1, help="rollout worker processes for stage 2 (each its own SUMO + Bullet)")
+    p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -41,9 +44,11 @@ def main(argv=None) -> int:
             Scenario.load(args.skills_scenario)
         if args.skills and not Path(args.skills).is_file():
             raise FileNotFoundError(f"{args.skills}: skills file not found (it is a run's skills.pt)")
-        overrides = {"algo": args.algo, "seed": args.seed}
+        overrides = {"algo": args.algo, "seed": args.seed, "workers": args.workers, "ray": args.ray}
         if args.episodes is not None:
             overrides["episodes"] = args.episodes
+        if args.warm_start is not None:
+            overrides["warm_start_episodes"] = args.warm_start
         if args.skills:
             overrides["skills_file"] = str(Path(args.skills).resolve())
         if args.skills_scenario:

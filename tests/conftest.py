@@ -32,3 +32,18 @@ def cosim_factory():
     yield make
     for cs in made:
         cs.close()
+
+
+@pytest.fixture(scope="session")
+def tiny_skills(tmp_path_factory):
+    """Skills cloned from the scripted teacher in a few seconds: enough to drive the robots."""
+    import torch
+
+    from hero_sumo.learn.sac import SACConfig, save_skills, train_skills
+
+    torch.set_num_threads(1)
+    cfg = SACConfig(demo_steps=300, bc_updates=60, sac_steps=0, episode_time=6.0)
+    agent = train_skills(ROOT / "scenarios" / "skills.sumocfg", cfg, seed=0)
+    path = tmp_path_factory.mktemp("skills") / "skills.pt"
+    save_skills(agent, path)
+    return path

@@ -140,3 +140,17 @@ def test_one_seed_gives_one_trajectory_across_processes():
         digests.append(out.stdout.strip().splitlines()[-1])
     assert digests[0] == digests[1] and len(digests[0]) == 64
     assert hashlib.sha256(b"").hexdigest() not in digests
+
+
+def test_option_level_renders_lidar_only_for_deciding_agents_and_no_camera():
+    env = hero_sumo.parallel_env(MERGE, level="option", seed=6)
+    env.reset(seed=6)
+    cs = env.unwrapped.cosim
+    scanned, imaged = [], []
+    real_scan, real_images = cs.scan, cs.images
+    cs.scan = lambda ids: (scanned.append(list(ids)), real_scan(ids))[1]
+    cs.images = lambda ids: (imaged.append(list(ids)), real_images(ids))[1]
+    _, _, _, _, infos = env.step({"learner_0": 3, "learner_1": 0, "learner_2": 0})
+    assert scanned == [["learner_1", "learner_2"]]  # learner_0's lane change still runs: no scan for it
+    assert imaged == []  # the scripted skills read no camera
+    env.close()

@@ -61,6 +61,17 @@ def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path)
     assert "| hero" in out.stdout and json.loads((smoke_run / "eval.json").read_text())["episodes"] == 2
 
 
+def test_idqn_baseline_runs_its_smoke_preset(smoke_run, tmp_path):
+    run_dir = tmp_path / "idqn"
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", "idqn", "--skills", str(smoke_run / "skills.pt"),
+                "--run-dir", str(run_dir), "--no-progress"])
+    assert out.returncode == 0, out.stderr[-3000:]
+    ev = json.loads((run_dir / "eval.json").read_text())
+    assert ev["algo"] == "idqn" and ev["episodes"] == 3
+    rows = [r for r in _rows(run_dir) if r["stage"] == "option"]
+    assert any(r["critic_loss"] for r in rows)  # it learned something
+
+
 def test_evaluate_on_another_scenario(smoke_run, tmp_path, nets):
     from helpers import write_scenario
 

@@ -29,13 +29,15 @@ from ..options import N_OPTIONS
 from ..rewards import aggregate
 from .checkpoints import NonFiniteLoss, atomic_save, check_finite, safe_load
 from .hero import Hero, HeroConfig, SMDPAccumulator, obs_dim_of, onehots
+from .idqn import IDQN, IDQNConfig
 from .sac import LearnedSkills, SACConfig, evaluate_skills, load_skills, save_skills, train_skills
 
-ALGOS = {"hero": (Hero, HeroConfig, {}), "hero-noom": (Hero, HeroConfig, {"opponent_model": False})}
+ALGOS = {"hero": (Hero, HeroConfig, {}), "hero-noom": (Hero, HeroConfig, {"opponent_model": False}),
+         "idqn": (IDQN, IDQNConfig, {})}
 VAL_SEED0 = 50_000  # validation episodes (checkpoint selection)
 EVAL_SEED0 = 100_000  # evaluation episodes (eval.json): never used for training or selection
 SKILL_VAL_SEED0 = 20_000
-METRIC_FIELDS = ["stage", "episode", "reward", "collision", "success", "mean_speed", "length", "time_s",
+METRIC_FIELDS = ["stage", "episode", "reward", "collision", "success", "mean_speed", "length", "time_s", "worker_failed",
                  "critic_loss", "actor_loss", "opp_loss", "opp_acc", "policy_entropy", "bc_loss", "alpha",
                  "mean_abs_deviation", "lane_change_success", "lane_change_fail", "val_success", "val_collision"]
 
@@ -55,6 +57,8 @@ class TrainConfig:
     checkpoint_every: int = 25
     warm_start_episodes: int = 0  # episodes of the rule policy that warm-start stage 2 (0: from scratch)
     warm_start_updates: int = 500  # cross-entropy updates of the actors on them
+    workers: int = 1  # rollout worker processes for stage 2 (1: in the main process)
+    ray: str | None = None  # run the workers as Ray actors: "auto", an address, or "local"
     env: dict = field(default_factory=lambda: {"camera_size": 32})  # the skills' input size: 4x cheaper renders
     sac: SACConfig = field(default_factory=SACConfig)
     learner: dict = field(default_factory=dict)  # overrides of the algorithm's config dataclass
@@ -62,7 +66,8 @@ class TrainConfig:
 
 PRESETS = {
     # a few minutes end to end, for tests
-    "smoke": dict(episodes=4, eval_episodes=3, val_every=2, val_episodes=2, checkpoint_every=2,
+    "smoke": dict(episodes=4, eval_episodes=3, val_every=2, val_episodes=2, checkpoint_every=2, warm_start_episodes=1,
+                  warm_start_updates=20,
                   sac=dict(demo_steps=300, bc_updates=60, sac_steps=100, eval_episodes=2, episode_time=8.0),
                   learner=dict(learning_starts=8, batch_size=32)),
     # within about 45 minutes on 2 cores; stage 2 alone within about 10 minutes
@@ -296,12 +301,24 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
             atomic_save(_checkpoint(cfg, learner, 0, best), ckpt_dir / "best.pt")
             log.row({"stage": "warm_start", "episode": cfg.warm_start_episodes + 1, "val_success": val["success_rate"],
                      "val_collision": val["collision_rate"], "time_s": time.perf_counter() - t0})
+        collector = None
+        if cfg.workers > 1 or cfg.ray:
+            from .workers import ParallelCollector, RayCollector
+
+            if cfg.ray:
+                collector = RayCollector(cfg, skills_path, max(cfg.workers, 1), seed=cfg.seed + start,
+                                         address=None if cfg.ray == "local" else cfg.ray)
+            else:
+                collector = ParallelCollector(cfg, skills_path, cfg.workers, seed=cfg.seed + start)
         bar = tqdm(total=cfg.episodes, initial=start, desc=f"stage 2 {cfg.algo}", unit="ep", disable=not progress,
                    dynamic_ncols=True)
         recent: list[dict] = []
         for ep in range(start + 1, cfg.episodes + 1):
             seed = int(rng.integers(2**31 - 1))
-            episode, losses = run_episode(env, learner, seed, explore=True, train=True)
+            if collector is not None:
+                episode, losses = collector.next_episode(learner)
+            else:
+                episode, losses = run_episode(env, learner, seed, explore=True, train=True)
             check_finite(losses, f"{cfg.algo} update (episode {ep})")
             row = {"stage": "option", "episode": ep, **episode, **losses, "time_s": time.perf_counter() - t0}
             recent = (recent + [episode])[-20:]
@@ -323,6 +340,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
                              "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()}, ckpt_dir / "resume.pt")
         bar.close()
         timings["stage2_s"] = time.perf_counter() - t1
+        if collector is not None:
+            collector.close()
         env.close()
         if val_env is not None:
             val_env.close()
@@ -341,6 +360,23 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
 
 def _checkpoint(cfg: TrainConfig, learner, episode: int, best: float) -> dict:
     return {"algo": cfg.algo, "episode": episode, "best": best, "learner": learner.state_dict(with_buffers=False)}
+
+
+def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = None) -> dict:
+    """The rule policy on the run's learned skills and the same evaluation seeds: the reference row."""
+    from ..controllers import RulePolicy
+    from ..policies import run_episodes
+
+    run_dir = Path(run_dir)
+    cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
+    skills = load_skills(Path(cfg.skills_file) if cfg.skills_file else run_dir / "skills.pt")
+    env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0)
+    try:
+        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
+    finally:
+        env.close()
+    return {"algo": "rule", "scenario": str(scenario or cfg.scenario), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1],
+            **metrics}
 
 
 def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg: TrainConfig | None = None,
