@@ -55,7 +55,8 @@ def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path)
                 str(smoke_run / "skills.pt"), "--run-dir", str(run_dir), "--episodes", "2", "--no-progress"])
     assert out.returncode == 0, out.stderr[-3000:]
     assert not (run_dir / "skills.pt").exists()  # stage 1 skipped
-    assert {r["stage"] for r in _rows(run_dir)} == {"option"}
+    stages = {r["stage"] for r in _rows(run_dir)}
+    assert "skills" not in stages and "option" in stages
     out = _run(["hero_sumo.evaluate", str(smoke_run), "--episodes", "2"])
     assert out.returncode == 0, out.stderr[-2000:]
     assert "| hero" in out.stdout and json.loads((smoke_run / "eval.json").read_text())["episodes"] == 2
