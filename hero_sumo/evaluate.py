@@ -33,7 +33,14 @@ def main(argv=None) -> int:
     p.add_argument("--rule", action="store_true", help="also evaluate the rule policy on the run's skills (eval_rule.json)")
     args = p.parse_args(argv)
     from .learn.sac import load_skills
-    from .learn.trainer import EVAL_SEED0, config_from_json, evaluate_run, make_learner, option_env
+    from .learn.trainer import (
+        EVAL_SEED0,
+        config_from_json,
+        evaluate_run,
+        make_learner,
+        option_env,
+        run_skills,
+    )
 
     run_dir = Path(args.run_dir)
     try:
@@ -64,7 +71,7 @@ def main(argv=None) -> int:
         from .render import record_episode, write_video
 
         cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
-        skills = load_skills(Path(cfg.skills_file) if cfg.skills_file else run_dir / "skills.pt")
+        skills = load_skills(run_skills(run_dir, cfg))
         env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, render_mode="rgb_array")
         learner = make_learner(cfg, env)
         learner.load_state_dict(safe_load(run_dir / "checkpoints" / result["checkpoint"])["learner"])

@@ -54,7 +54,7 @@ def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path)
     out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", "hero-noom", "--skills",
                 str(smoke_run / "skills.pt"), "--run-dir", str(run_dir), "--episodes", "2", "--no-progress"])
     assert out.returncode == 0, out.stderr[-3000:]
-    assert not (run_dir / "skills.pt").exists()  # stage 1 skipped
+    assert (run_dir / "skills.pt").read_bytes() == (smoke_run / "skills.pt").read_bytes()  # a copy: stage 1 skipped
     stages = {r["stage"] for r in _rows(run_dir)}
     assert "skills" not in stages and "option" in stages
     out = _run(["hero_sumo.evaluate", str(smoke_run), "--episodes", "2"])

@@ -244,7 +244,12 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
     torch.manual_seed(cfg.seed)
 
     resume_state = safe_load(ckpt_dir / "resume.pt") if resume and (ckpt_dir / "resume.pt").exists() else None
-    skills_path = Path(cfg.skills_file) if cfg.skills_file else run_dir / "skills.pt"
+    skills_path = run_dir / "skills.pt"
+    if cfg.skills_file and not skills_path.exists():  # a run directory carries the skills it used
+        import shutil
+
+        shutil.copyfile(cfg.skills_file, skills_path.with_suffix(".pt.tmp"))
+        os.replace(skills_path.with_suffix(".pt.tmp"), skills_path)
     done2 = resume_state["episode"] if resume_state else 0
     keep = {"skills": 10**9 if skills_path.exists() else 0, "option": done2, "warm_start": 10**9 if done2 else 0}
     truncate_metrics(run_dir / "metrics.csv", keep)
@@ -369,7 +374,7 @@ def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = No
 
     run_dir = Path(run_dir)
     cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
-    skills = load_skills(Path(cfg.skills_file) if cfg.skills_file else run_dir / "skills.pt")
+    skills = load_skills(run_skills(run_dir, cfg))
     env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0)
     try:
         metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
@@ -384,10 +389,7 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
     """Greedy evaluation of a run's best (else last) checkpoint on the fixed evaluation seeds."""
     run_dir = Path(run_dir)
     cfg = cfg or config_from_json(json.loads((run_dir / "config.json").read_text()))
-    skills_path = Path(cfg.skills_file) if cfg.skills_file else run_dir / "skills.pt"
-    if not skills_path.is_absolute() and not skills_path.exists():
-        skills_path = run_dir / skills_path.name
-    skills_agent = skills_agent or load_skills(skills_path)
+    skills_agent = skills_agent or load_skills(run_skills(run_dir, cfg))
     ckpt = run_dir / "checkpoints" / f"{checkpoint}.pt"
     if not ckpt.exists():
         ckpt = run_dir / "checkpoints" / "last.pt"
@@ -401,6 +403,12 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
         env.close()
     return {"algo": cfg.algo, "checkpoint": ckpt.name, "checkpoint_episode": state["episode"],
             "scenario": str(scenario or cfg.scenario), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1], **metrics}
+
+
+def run_skills(run_dir, cfg: TrainConfig) -> Path:
+    """The skills a run used: its own copy, else the file it was given."""
+    own = Path(run_dir) / "skills.pt"
+    return own if own.exists() else Path(cfg.skills_file)
 
 
 def plot_curves(run_dir) -> Path:
