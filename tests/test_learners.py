@@ -132,3 +132,42 @@ def test_actor_sees_predicted_options_not_true_ones():
     pred = learner.opp_probs(obs).reshape(1, -1)
     assert torch.allclose(seen["x"][:, 4:], pred)
     assert pred.sum().item() == pytest.approx(1.0)  # probabilities, not a one-hot of a true option
+
+
+def test_coma_baseline_is_the_expectation_over_the_policy():
+    from hero_sumo.learn.coma import counterfactual_baseline
+
+    q_all = torch.tensor([[1.0, 2.0, 3.0, 4.0], [10.0, 0.0, 0.0, -10.0]])
+    pi = torch.tensor([[0.1, 0.2, 0.3, 0.4], [0.5, 0.0, 0.0, 0.5]])
+    assert counterfactual_baseline(q_all, pi).tolist() == pytest.approx([3.0, 0.0])
+
+
+def test_straight_through_gumbel_gives_one_hots_forward_and_gradients_back():
+    from hero_sumo.learn.maddpg import gumbel_softmax_st
+
+    torch.manual_seed(0)
+    logits = torch.zeros(64, 4, requires_grad=True)
+    sample = gumbel_softmax_st(logits)
+    assert torch.all(sample.sum(-1) == 1) and set(sample.unique().tolist()) == {0.0, 1.0}
+    (sample * torch.arange(4.0)).sum().backward()
+    assert logits.grad is not None and logits.grad.abs().sum() > 0
+
+
+def test_maac_attention_shapes_and_shared_gradient_scaling():
+    from hero_sumo.learn.maac import AttentionCritic
+
+    torch.manual_seed(0)
+    critic = AttentionCritic(n=3, obs_dim=5, hidden=32, heads=4)
+    obs, acts = torch.randn(7, 3, 5), torch.nn.functional.one_hot(torch.randint(0, 4, (7, 3)), 4).float()
+    q = critic(obs, acts)
+    assert q.shape == (7, 3, 4)
+    w = critic.last_attention
+    assert w.shape == (7, 3, 4, 2) and torch.allclose(w.sum(-1), torch.ones(7, 3, 4))
+    q.sum().backward()
+    before = [p.grad.clone() for p in critic.shared_parameters()]
+    own = [p.grad.clone() for p in critic.q.parameters()]
+    critic.scale_shared_grads()
+    for b, p in zip(before, critic.shared_parameters(), strict=True):
+        assert torch.allclose(p.grad, b / 3)
+    for o, p in zip(own, critic.q.parameters(), strict=True):
+        assert torch.equal(p.grad, o)  # per-agent parts are not scaled

@@ -62,13 +62,14 @@ def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path)
     assert "| hero" in out.stdout and json.loads((smoke_run / "eval.json").read_text())["episodes"] == 2
 
 
-def test_idqn_baseline_runs_its_smoke_preset(smoke_run, tmp_path):
-    run_dir = tmp_path / "idqn"
-    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", "idqn", "--skills", str(smoke_run / "skills.pt"),
+@pytest.mark.parametrize("algo", ["idqn", "coma", "maddpg", "maac"])
+def test_each_baseline_runs_its_smoke_preset(smoke_run, tmp_path, algo):
+    run_dir = tmp_path / algo
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo, "--skills", str(smoke_run / "skills.pt"),
                 "--run-dir", str(run_dir), "--no-progress"])
     assert out.returncode == 0, out.stderr[-3000:]
     ev = json.loads((run_dir / "eval.json").read_text())
-    assert ev["algo"] == "idqn" and ev["episodes"] == 3
+    assert ev["algo"] == algo and ev["episodes"] == 3
     rows = [r for r in _rows(run_dir) if r["stage"] == "option"]
     assert any(r["critic_loss"] for r in rows)  # it learned something
 

@@ -88,20 +88,21 @@ class SMDPAccumulator:
         self.gamma = gamma
         self.start = None
 
-    def begin(self, obs: np.ndarray, option: int, others: np.ndarray) -> None:
-        self.start = (obs, option, others)
+    def begin(self, obs: np.ndarray, option: int, others: np.ndarray, extra: dict | None = None) -> None:
+        """``extra``: what centralised learners also keep (every agent's observation, joint options)."""
+        self.start = (obs, option, others, extra or {})
         self.ret, self.k = 0.0, 0
 
     def add(self, reward: float) -> None:
         self.ret += self.gamma**self.k * reward
         self.k += 1
 
-    def close(self, next_obs: np.ndarray, terminated: bool) -> dict:
+    def close(self, next_obs: np.ndarray, terminated: bool, next_extra: dict | None = None) -> dict:
         """The transition; ``terminated`` False for a time limit (bootstrapped with γ^k)."""
-        obs, option, others = self.start
+        obs, option, others, extra = self.start
         self.start = None
         return {"obs": obs, "option": option, "others": others, "ret": self.ret, "next_obs": next_obs,
-                "k": self.k, "done": float(terminated)}
+                "k": self.k, "done": float(terminated), **extra, **(next_extra or {})}
 
 
 def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:

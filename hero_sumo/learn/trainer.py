@@ -28,12 +28,16 @@ import torch
 from ..options import N_OPTIONS
 from ..rewards import aggregate
 from .checkpoints import NonFiniteLoss, atomic_save, check_finite, safe_load
+from .coma import COMA, COMAConfig
 from .hero import Hero, HeroConfig, SMDPAccumulator, obs_dim_of, onehots
 from .idqn import IDQN, IDQNConfig
+from .maac import MAAC, MAACConfig
+from .maddpg import MADDPG, MADDPGConfig
 from .sac import LearnedSkills, SACConfig, evaluate_skills, load_skills, save_skills, train_skills
 
 ALGOS = {"hero": (Hero, HeroConfig, {}), "hero-noom": (Hero, HeroConfig, {"opponent_model": False}),
-         "idqn": (IDQN, IDQNConfig, {})}
+         "idqn": (IDQN, IDQNConfig, {}), "coma": (COMA, COMAConfig, {}), "maddpg": (MADDPG, MADDPGConfig, {}),
+         "maac": (MAAC, MAACConfig, {})}
 VAL_SEED0 = 50_000  # validation episodes (checkpoint selection)
 EVAL_SEED0 = 100_000  # evaluation episodes (eval.json): never used for training or selection
 SKILL_VAL_SEED0 = 20_000
@@ -69,7 +73,7 @@ PRESETS = {
     "smoke": dict(episodes=4, eval_episodes=3, val_every=2, val_episodes=2, checkpoint_every=2, warm_start_episodes=1,
                   warm_start_updates=20,
                   sac=dict(demo_steps=300, bc_updates=60, sac_steps=100, eval_episodes=2, episode_time=8.0),
-                  learner=dict(learning_starts=8, batch_size=32)),
+                  learner=dict(learning_starts=8, batch_size=32, batch_episodes=1)),
     # within about 45 minutes on 2 cores; stage 2 alone within about 10 minutes
     "default": dict(),
     # the paper's budget (Table I: 14,000 episodes)
@@ -86,10 +90,17 @@ def make_config(scenario: str, preset: str = "default", **overrides) -> TrainCon
     return TrainConfig(scenario=scenario, preset=preset, sac=sac, learner=learner, **{**p, **overrides})
 
 
+def learner_config(cfg: TrainConfig):
+    """The algorithm's config dataclass with the run's overrides (keys it does not have are ignored:
+    presets are shared by all algorithms)."""
+    _, cfg_cls, fixed = ALGOS[cfg.algo]
+    names = {f.name for f in dataclasses.fields(cfg_cls)}
+    return cfg_cls(**{k: v for k, v in {**fixed, **cfg.learner}.items() if k in names})
+
+
 def config_to_json(cfg: TrainConfig) -> dict:
     d = dataclasses.asdict(cfg)
-    algo_cls, cfg_cls, fixed = ALGOS[cfg.algo]
-    d["learner_resolved"] = dataclasses.asdict(cfg_cls(**{**fixed, **cfg.learner}))
+    d["learner_resolved"] = dataclasses.asdict(learner_config(cfg))
     return d
 
 
@@ -131,9 +142,11 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
         else:
             actions = learner.act(flat, deciding, explore)
         running.update(actions)
+        all_obs = np.concatenate([flat[b] for b in agents])  # centralised learners' state: everyone's latest view
+        joint = np.array([running[b] for b in agents], np.int64)
         for a in deciding:
             others = [running[b] for b in agents if b != a]
-            acc[a].begin(flat[a], actions[a], onehots(others, m))
+            acc[a].begin(flat[a], actions[a], onehots(others, m), {"all_obs": all_obs, "joint": joint})
             if train:
                 learner.store_opponents(a, flat[a], np.array(others, np.int64))
         obs, rew, term, trunc, infos = env.step(actions)
@@ -142,11 +155,15 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
         for a in agents:
             acc[a].add(rew[a])
             flat[a] = learner.featurize(obs[a])
+        all_next = {"all_next_obs": np.concatenate([flat[b] for b in agents])}
+        for a in agents:
             if ended or infos[a]["needs_decision"]:
-                tr = acc[a].close(flat[a], terminated)
+                tr = acc[a].close(flat[a], terminated, all_next)
                 if train:
                     learner.store(a, tr)
         if train:
+            if ended and hasattr(learner, "end_episode"):
+                learner.end_episode()
             for k, v in learner.update().items():
                 losses.setdefault(k, []).append(v)
     episode = next(iter(infos.values()))["episode"]
@@ -159,8 +176,8 @@ def evaluate_policy(env, learner, seeds) -> tuple[dict, list[dict]]:
 
 
 def make_learner(cfg: TrainConfig, env):
-    algo_cls, cfg_cls, fixed = ALGOS[cfg.algo]
-    lcfg = cfg_cls(**{**fixed, **cfg.learner})
+    algo_cls = ALGOS[cfg.algo][0]
+    lcfg = learner_config(cfg)
     obs_dim = obs_dim_of(env.observation_space(env.possible_agents[0]), lcfg.lidar_sectors)
     return algo_cls(env.possible_agents, obs_dim, lcfg, seed=cfg.seed)
 

@@ -37,6 +37,9 @@ class _Recorder:
     def store_demo(self, agent, obs, option):
         self.records.append(("store_demo", agent, obs, option))
 
+    def end_episode(self):
+        self.records.append(("end_episode",))
+
     def update(self):
         self.records.append(("update",))  # the main process updates here, as the serial loop would
         return {}
@@ -126,7 +129,7 @@ class ParallelCollector:
             if rec[0] == "update":
                 for k, v in learner.update().items():
                     losses.setdefault(k, []).append(v)
-            else:
+            elif hasattr(learner, rec[0]):
                 getattr(learner, rec[0])(*rec[1:])
 
     def next_episode(self, learner) -> tuple[dict, dict]:
