@@ -180,3 +180,35 @@ def test_done_masks_separate_termination_from_truncation(smoke_run):
         assert last == expect_done, (option, episode)
         assert buf.data["done"][: buf.size - 1].sum() == 0  # only the final transition can be terminal
         assert episode["collision"] == bool(expect_done)
+
+
+def test_mean_and_95_percent_interval_over_seeds():
+    from hero_sumo.compare import mean_ci
+
+    r = mean_ci([0.8, 0.9, 1.0])
+    assert r["mean"] == pytest.approx(0.9) and r["ci95"] == pytest.approx(4.303 * 0.1 / np.sqrt(3))
+    assert mean_ci([0.7])["ci95"] is None
+
+
+def test_compare_groups_runs_by_algorithm(smoke_run, tmp_path):
+    import shutil
+
+    twin = tmp_path / "twin"
+    shutil.copytree(smoke_run, twin)
+    cfg = json.loads((twin / "config.json").read_text())
+    cfg["seed"] = 1
+    (twin / "config.json").write_text(json.dumps(cfg))
+    ev = json.loads((twin / "eval.json").read_text())
+    ev["success_rate"] = 1.0 - ev["success_rate"]
+    (twin / "eval.json").write_text(json.dumps(ev))
+    out = _run(["hero_sumo.compare", str(smoke_run), str(twin), "--out", str(tmp_path / "cmp")])
+    assert out.returncode == 0, out.stderr[-2000:]
+    summary = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    hero = summary["algos"]["hero"]
+    assert hero["seeds"] == [0, 1] and hero["success_rate"]["mean"] == pytest.approx(0.5)
+    assert hero["success_rate"]["ci95"] is not None
+    for name in ("table.md", "comparison.png", "curves.png"):
+        assert (tmp_path / "cmp" / name).exists()
+    assert "| hero | 2 |" in (tmp_path / "cmp" / "table.md").read_text()
+    bad = _run(["hero_sumo.compare", str(tmp_path)])
+    assert bad.returncode == 2 and "error:" in bad.stderr
