@@ -106,7 +106,6 @@ class BulletWorld:
         col, vis = self._proxy_shapes[key]
         body = c.createMultiBody(0, col, vis, basePosition=[0, 0, h / 2 + 0.001])
         self.proxies[vid] = body
-        self._proxy_half_h = h / 2
 
     def move_proxy(self, vid: str, x: float, y: float, yaw: float) -> None:
         c = self.client

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controllers import RulePolicy
 from .options import Option
 from .rewards import aggregate
 
@@ -34,6 +33,3 @@ def run_episodes(env, policy, seeds) -> tuple[dict, list[dict]]:
             _, _, _, _, infos = env.step(policy(env))
         episodes.append(next(iter(infos.values()))["episode"])
     return aggregate(episodes), episodes
-
-
-SCRIPTED = {"rule": RulePolicy, "keep-lane": lambda: keep_lane_policy, "random": RandomPolicy}

@@ -180,6 +180,7 @@ def record_episode(env, policy, seed: int, every: int = 1) -> tuple[list[np.ndar
 def main(argv=None) -> int:
     from .controllers import RulePolicy
     from .env import parallel_env
+    from .policies import RandomPolicy, keep_lane_policy
     from .scenario import ScenarioError
 
     p = argparse.ArgumentParser(prog="python -m hero_sumo.render", description="Write a video of one episode.")
@@ -196,12 +197,7 @@ def main(argv=None) -> int:
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    rng = np.random.default_rng(args.seed)
-    policies = {
-        "scripted": RulePolicy(),
-        "keep-lane": lambda e: {a: 0 for a in e.agents if e.unwrapped.needs_decision(a)},
-        "random": lambda e: {a: int(rng.integers(4)) for a in e.agents if e.unwrapped.needs_decision(a)},
-    }
+    policies = {"scripted": RulePolicy(), "keep-lane": keep_lane_policy, "random": RandomPolicy(args.seed)}
     try:
         frames, episode = record_episode(env, policies[args.policy], args.seed, args.every)
     except ScenarioError as exc:
