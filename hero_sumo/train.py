@@ -19,7 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="a SUMO .sumocfg (e.g. scenarios/merge.sumocfg)")
     p.add_argument("--algo", default="hero", choices=sorted(ALGOS))
     p.add_argument("--preset", default="default", choices=list(PRESETS),
-                   help="smoke: minutes, for tests; default: ~45 min on 2 cores; paper: the paper's 14,000 episodes")
+                   help="smoke: under a minute, for tests; default: about 17 min on 2 cores; paper: 14,000 episodes as in the paper")
     p.add_argument("--episodes", type=int, help="stage-2 episodes (overrides the preset)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--run-dir", help="default: runs/<scenario>-<algo>-<preset>-s<seed>")
