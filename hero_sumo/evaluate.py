@@ -53,6 +53,9 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     name = "eval.json" if not args.scenario else f"eval_{Path(args.scenario).stem}.json"
+    old = run_dir / name
+    if old.exists() and "timings" in (prev := json.loads(old.read_text())):
+        result["timings"] = prev["timings"]  # the training's wall times stay with the run
     tmp = run_dir / f".{name}.tmp"
     tmp.write_text(json.dumps(result, indent=2))
     os.replace(tmp, run_dir / name)
