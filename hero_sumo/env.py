@@ -253,9 +253,6 @@ class HeroParallelEnv(ParallelEnv):
             if o.ended and not (terminated or truncated):  # next option for this agent
                 self.option_states[a] = self._begin(a, Option(int(self.rng.choice(self.cfg.skill_options))))
         obs = self._observe(self.agents)
-        if not (terminated or truncated):
-            for a, cmd in self.expert_actions().items():  # the scripted teacher, for warm starts
-                infos[a]["expert"] = cmd
         return self._finish(obs, r_l, infos, terminated, truncated)
 
     def _finish(self, obs, rewards, infos, terminated, truncated):
@@ -300,7 +297,8 @@ class HeroParallelEnv(ParallelEnv):
 
     # -- helpers ------------------------------------------------------------------------------------
     def expert_actions(self) -> dict[str, tuple[float, float]]:
-        """What the scripted skills would command now, for every live agent's running option."""
+        """What the scripted skills would command now, for every live agent's running option
+        (the teacher of stage 1's warm start; computed only when asked)."""
         teacher = self._teacher
         if teacher is None:
             teacher = self._teacher = ScriptedSkills(self.geometry, keep_lane_literal=self.cfg.keep_lane_literal)
