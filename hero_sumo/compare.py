@@ -123,10 +123,12 @@ def write(run_dirs: list[Path], out: Path) -> dict:
     return summary
 
 
-def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: int, episodes: int | None) -> list[Path]:
-    """One shared set of skills, then every (algorithm, seed) stage-2 run; complete runs are skipped."""
+def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: int, episodes: int | None,
+              skills: Path | None = None) -> list[Path]:
+    """One shared set of skills (``skills``, else OUT/skills.pt, trained when missing), then every
+    (algorithm, seed) stage-2 run on them; complete runs are skipped."""
     out.mkdir(parents=True, exist_ok=True)
-    skills = out / "skills.pt"
+    skills = skills or out / "skills.pt"
     if not skills.exists():
         from .learn.sac import SACConfig, evaluate_skills, save_skills, train_skills
         from .learn.trainer import make_config, skills_scenario_for
@@ -163,6 +165,7 @@ def main(argv=None) -> int:
     p.add_argument("--algos", nargs="+", default=["hero", "hero-noom", "idqn", "coma", "maddpg", "maac"])
     p.add_argument("--parallel", type=int, default=2)
     p.add_argument("--episodes", type=int)
+    p.add_argument("--skills", type=Path, help="with --train: the shared skills (default: OUT/skills.pt, trained if missing)")
     args = p.parse_args(argv)
     runs = list(args.runs)
     if args.train:
@@ -173,7 +176,10 @@ def main(argv=None) -> int:
         except ScenarioError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        runs += train_all(args.train, args.seeds, args.out, args.algos, args.parallel, args.episodes)
+        if args.skills and not args.skills.is_file():
+            print(f"error: {args.skills}: skills file not found", file=sys.stderr)
+            return 2
+        runs += train_all(args.train, args.seeds, args.out, args.algos, args.parallel, args.episodes, args.skills)
     bad = [d for d in runs if not ((d / "config.json").exists() and (d / "eval.json").exists())]
     if bad or not runs:
         print(f"error: not complete run directories (config.json + eval.json): {', '.join(map(str, bad)) or 'none given'}",
