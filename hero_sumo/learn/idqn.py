@@ -17,7 +17,7 @@ import torch.nn.functional as F
 
 from ..options import N_OPTIONS
 from .buffers import ReplayBuffer
-from .hero import flatten_obs
+from .common import LearnerBase
 from .networks import mlp, polyak_update
 
 
@@ -40,30 +40,23 @@ class IDQNConfig:
     lidar_sectors: int = 36
 
 
-class IDQN:
+class IDQN(LearnerBase):
     name = "idqn"
     config_class = IDQNConfig
 
     def __init__(self, agents: list[str], obs_dim: int, cfg: IDQNConfig, seed: int = 0):
-        self.cfg = cfg
-        self.agents = list(agents)
-        self.rng = np.random.default_rng(seed)
-        torch.manual_seed(seed)
+        super().__init__(agents, obs_dim, cfg, seed)
         self.q = {a: mlp([obs_dim, cfg.hidden, cfg.hidden, N_OPTIONS]) for a in agents}
         self.q_target = {a: copy.deepcopy(self.q[a]).requires_grad_(False) for a in agents}
         self.opt = {a: torch.optim.Adam(self.q[a].parameters(), lr=cfg.lr) for a in agents}
         spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "ret": ((), np.float32),
                 "next_obs": ((obs_dim,), np.float32), "k": ((), np.float32), "done": ((), np.float32)}
         self.buffers = {a: ReplayBuffer(cfg.buffer_size, spec) for a in agents}
-        self.steps = 0
 
     @property
     def epsilon(self) -> float:
         c = self.cfg
         return c.eps_end + (c.eps_start - c.eps_end) * max(0.0, 1.0 - self.steps / c.eps_decay_steps)
-
-    def featurize(self, o: dict) -> np.ndarray:
-        return flatten_obs(o, self.cfg.lidar_sectors)
 
     @torch.no_grad()
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:
@@ -77,15 +70,6 @@ class IDQN:
 
     def store(self, agent: str, tr: dict) -> None:
         self.buffers[agent].add(**{k: tr[k] for k in ("obs", "option", "ret", "next_obs", "k", "done")})
-
-    def store_opponents(self, agent, obs, others) -> None:
-        """Independent learners keep no model of the others."""
-
-    def store_demo(self, agent, obs, option) -> None:
-        """No actor to warm-start."""
-
-    def imitate(self, updates: int, batch: int = 256) -> float:
-        return 0.0
 
     def update(self) -> dict[str, float]:
         self.steps += 1

@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..options import N_OPTIONS
 from ..rewards import aggregate
 from .checkpoints import NonFiniteLoss, atomic_save, check_finite, safe_load
 from .coma import COMA, COMAConfig
@@ -232,10 +231,6 @@ def truncate_metrics(path: Path, keep: dict[str, int]) -> None:
         w.writeheader()
         w.writerows(kept)
     os.replace(tmp, path)
-
-
-def _rng_state() -> dict:
-    return {"torch": torch.get_rng_state()}
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:
@@ -464,5 +459,4 @@ def plot_curves(run_dir) -> Path:
     return out
 
 
-__all__ = ["ALGOS", "PRESETS", "TrainConfig", "evaluate_run", "make_config", "run_episode", "train", "N_OPTIONS",
-           "NonFiniteLoss"]
+__all__ = ["ALGOS", "PRESETS", "NonFiniteLoss", "TrainConfig", "evaluate_run", "make_config", "run_episode", "train"]
