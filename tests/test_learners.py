@@ -50,7 +50,7 @@ def test_smdp_transition_discounts_with_gamma_to_the_k():
 
 
 def test_critic_target_bootstraps_with_gamma_to_the_k_and_stops_at_termination():
-    cfg = HeroConfig(gamma=0.5, lr=0.0)
+    cfg = HeroConfig(gamma=0.5, lr=0.0, critic_lr=0.0)
     agent = HeroAgent(obs_dim=3, n_others=0, cfg=cfg)
     for p in agent.critic_target.parameters():
         torch.nn.init.zeros_(p)
@@ -171,3 +171,38 @@ def test_maac_attention_shapes_and_shared_gradient_scaling():
         assert torch.allclose(p.grad, b / 3)
     for o, p in zip(own, critic.q.parameters(), strict=True):
         assert torch.equal(p.grad, o)  # per-agent parts are not scaled
+
+
+def test_maac_target_keeps_rewards_unscaled_and_weighs_entropy_by_one_over_reward_scale():
+    """The reference's reward_scale is the inverse entropy temperature: y = R + γ^k (Q' - log π' / scale)."""
+    import hero_sumo.learn.maac as maac_mod
+    from hero_sumo.learn.maac import MAAC, MAACConfig
+
+    cfg = MAACConfig(batch_size=4, learning_starts=1, gamma=0.5, reward_scale=10.0, critic_lr=0.0, pi_lr=0.0)
+    m = MAAC(["a", "b"], obs_dim=3, cfg=cfg, seed=0)
+    for p in m.critic_t.parameters():
+        torch.nn.init.zeros_(p)
+    for q_head in m.critic_t.q:
+        q_head[-1].bias.data[:] = 6.0  # Q' = 6 for every option
+    for pol in m.policies_t:
+        for p in pol.parameters():
+            torch.nn.init.zeros_(p)  # uniform target policies: log π' = log 1/4
+    for agent, done in (("a", 0.0), ("b", 1.0)):
+        for _ in range(4):
+            m.buffers[agent].add(all_obs=np.zeros(6, np.float32), joint=np.array([0, 1]), option=0, ret=2.0,
+                                 all_next_obs=np.zeros(6, np.float32), k=2.0, done=done)
+    captured = []
+
+    def fake_mse(q, y):
+        captured.append(y.clone())
+        return ((q - y) ** 2).mean()
+
+    orig = maac_mod.F.mse_loss
+    maac_mod.F.mse_loss = fake_mse
+    try:
+        m.update()
+    finally:
+        maac_mod.F.mse_loss = orig
+    expected = 2.0 + 0.25 * (6.0 - np.log(0.25) / 10.0)
+    assert captured[0].tolist() == pytest.approx([expected] * 4, rel=1e-5)
+    assert captured[1].tolist() == pytest.approx([2.0] * 4)  # termination: the reward alone, unscaled

@@ -40,7 +40,8 @@ class HeroConfig:
 
     buffer_size: int = 100_000  # paper
     batch_size: int = 1024  # paper
-    lr: float = 0.01  # paper (critic and opponent model)
+    lr: float = 0.01  # paper (opponent model)
+    critic_lr: float = 1e-3  # paper: 0.01; at 0.01 the critic diverged in 2 of 3 seeds (TD loss 1e2 -> 2e5, Q ~ 350 for returns < 20)
     actor_lr: float = 1e-3  # paper: 0.01 for all; at 0.01 the actor collapsed to one option within ~100 updates
     gamma: float = 0.95  # paper, per option-level step
     hidden: int = 32  # paper
@@ -156,7 +157,7 @@ class HeroAgent:
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         params = [*self.actor.parameters()]
         self.actor_opt = torch.optim.Adam(params, lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
         self.opp_opt = torch.optim.Adam(self.opp.parameters(), lr=cfg.lr) if self.opp is not None else None
         self.imitation_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.imitation_lr)
 

@@ -5,9 +5,12 @@ observation and option e_j = g_j(s_j, o_j); each head h (shared by all agents) f
 e_i and keys/values from the e_j, with scaled dot-product attention
     x_i^h = Σ_j softmax_j(W_q^h e_i · W_k^h e_j / √d) · LeakyReLU(W_v^h e_j),
 and Q_i(s, ·, o_-i) = q_i([e_i, x_i^1..x_i^H]) over its own options. The shared attention
-parameters' gradients are scaled by 1/N (they receive one loss per agent). Soft discrete actors:
-  critic: y = r·scale + γ^k (1 - d) (Q'_i(s', o'_i, o'_-i) - α log π'_i(o'_i|s'_i)),  o' ~ target policies
-  actor:  L = E[log π(o|s) · (α log π(o|s) - (Q(s, o) - Σ_a π(a|s) Q(s, a))).detach()] + 1e-3 mean(logits²)
+parameters' gradients are scaled by 1/N (they receive one loss per agent). Soft discrete actors,
+with the entropy weight α = 1 / reward_scale (the reference's "reward scale" scales the entropy
+term, not the rewards):
+  critic: y = R + γ^k (1 - d) (Q'_i(s', o'_i, o'_-i) - α log π'_i(o'_i|s'_i)),  o' ~ target policies
+  actor:  L = E[log π(o|s) · (α log π(o|s) - (Q(s, o, o_-i) - Σ_a π(a|s) Q(s, a, o_-i))).detach()]
+              + 1e-3 mean(logits²),   o ~ π_i and o_-i ~ the others' current policies
 """
 
 from __future__ import annotations
@@ -127,7 +130,7 @@ class MAAC(LearnerBase):
                 next_o = torch.distributions.Categorical(logits=logits_t).sample()  # (B, n)
                 q_next = self.critic_t(nxt, self.onehot(next_o))[:, i].gather(-1, next_o[:, i:i + 1]).squeeze(-1)
                 logp_next = F.log_softmax(logits_t[:, i], -1).gather(-1, next_o[:, i:i + 1]).squeeze(-1)
-                y = c.reward_scale * b["ret"] + c.gamma ** b["k"] * (1 - b["done"]) * (q_next - alpha * logp_next)
+                y = b["ret"] + c.gamma ** b["k"] * (1 - b["done"]) * (q_next - alpha * logp_next)
             q_all = self.critic(obs, acts)[:, i]
             q = q_all.gather(-1, b["option"].long()[:, None]).squeeze(-1)
             critic_loss = F.mse_loss(q, y)
@@ -136,12 +139,16 @@ class MAAC(LearnerBase):
             self.critic.scale_shared_grads()
             torch.nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip * n)
             self.critic_opt.step()
-            # soft actor with the attention critic's baseline
+            # soft actor with the attention critic's baseline; every agent's option drawn from its
+            # current policy, as in the reference
             logits = self.policies[i](obs[:, i])
             pi = F.softmax(logits, -1)
-            o = torch.distributions.Categorical(probs=pi).sample()
-            own = self.onehot(o)
-            joint = torch.cat([acts[:, :i], own[:, None], acts[:, i + 1:]], 1)
+            with torch.no_grad():
+                cur = torch.stack([self.policies[j](obs[:, j]) for j in range(n)], 1)
+                sampled = torch.distributions.Categorical(logits=cur).sample()  # (B, n)
+            o = torch.distributions.Categorical(probs=pi.detach()).sample()
+            sampled[:, i] = o
+            joint = self.onehot(sampled)
             with torch.no_grad():
                 q_i = self.critic(obs, joint)[:, i]
                 baseline = (pi * q_i).sum(-1)
