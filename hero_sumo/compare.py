@@ -1,5 +1,6 @@
 """python -m hero_sumo.compare RUN_DIR [RUN_DIR ...] [--out DIR]
 python -m hero_sumo.compare --train SCENARIO --seeds 3 --out results/merge [--algos ...] [--parallel 2]
+python -m hero_sumo.compare ... --readme README.md   # also rewrite the README's results table
 
 The paper's comparison: runs grouped by algorithm, each metric as mean ± 95% CI over seeds
 (Student t), the rule policy on the same skills as a reference row. Writes table.md,
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import subprocess
 import sys
 import time
@@ -114,6 +116,23 @@ def plots(summary: dict, out: Path) -> None:
     plt.close(fig)
 
 
+README_BEGIN = "<!-- results table: written by python -m hero_sumo.compare --readme; do not edit by hand -->"
+README_END = "<!-- end of results table -->"
+
+
+def update_readme(path: Path, summary: dict) -> None:
+    """Replace the block between README_BEGIN and README_END with the table of ``summary``."""
+    text = path.read_text()
+    if text.count(README_BEGIN) != 1 or text.count(README_END) != 1 or text.index(README_BEGIN) > text.index(README_END):
+        raise ValueError(f"{path}: needs one line {README_BEGIN!r} and, after it, one line {README_END!r} "
+                         "around the results table; add them where the table goes")
+    head, rest = text.split(README_BEGIN)
+    _, tail = rest.split(README_END)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(f"{head}{README_BEGIN}\n{table(summary)}\n{README_END}{tail}")
+    os.replace(tmp, path)
+
+
 def write(run_dirs: list[Path], out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(run_dirs)
@@ -166,6 +185,7 @@ def main(argv=None) -> int:
     p.add_argument("--parallel", type=int, default=2)
     p.add_argument("--episodes", type=int)
     p.add_argument("--skills", type=Path, help="with --train: the shared skills (default: OUT/skills.pt, trained if missing)")
+    p.add_argument("--readme", type=Path, help="also write the table into this markdown file, between its results-table markers")
     args = p.parse_args(argv)
     runs = list(args.runs)
     if args.train:
@@ -185,8 +205,14 @@ def main(argv=None) -> int:
         print(f"error: not complete run directories (config.json + eval.json): {', '.join(map(str, bad)) or 'none given'}",
               file=sys.stderr)
         return 2
-    write(runs, args.out)
-    print(table(summarize(runs)))
+    summary = write(runs, args.out)
+    if args.readme:
+        try:
+            update_readme(args.readme, summary)
+        except (OSError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    print(table(summary))
     print(f"written: {args.out}/summary.json, table.md, comparison.png, curves.png")
     return 0
 

@@ -210,5 +210,17 @@ def test_compare_groups_runs_by_algorithm(smoke_run, tmp_path):
     for name in ("table.md", "comparison.png", "curves.png"):
         assert (tmp_path / "cmp" / name).exists()
     assert "| hero | 2 |" in (tmp_path / "cmp" / "table.md").read_text()
+    from hero_sumo.compare import README_BEGIN, README_END
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# r\nbefore\n{README_BEGIN}\n| stale |\n{README_END}\nafter\n")
+    out = _run(["hero_sumo.compare", str(smoke_run), str(twin), "--out", str(tmp_path / "cmp"), "--readme", str(readme)])
+    assert out.returncode == 0, out.stderr[-2000:]
+    text = readme.read_text()
+    assert "| stale |" not in text and "| hero | 2 |" in text and text.startswith("# r\nbefore\n") and text.endswith("after\n")
+    readme.write_text("no markers\n")
+    out = _run(["hero_sumo.compare", str(smoke_run), "--out", str(tmp_path / "cmp"), "--readme", str(readme)])
+    assert out.returncode == 2 and "results-table markers" not in out.stderr and "add them" in out.stderr
+    assert readme.read_text() == "no markers\n"  # untouched
     bad = _run(["hero_sumo.compare", str(tmp_path)])
     assert bad.returncode == 2 and "error:" in bad.stderr
