@@ -19,6 +19,7 @@ import torch.nn.functional as F
 
 from ..options import N_OPTIONS
 from .common import LearnerBase
+from .hero import choose_option
 from .networks import mlp
 
 
@@ -73,7 +74,7 @@ class COMA(LearnerBase):
         out = {}
         for a in deciding:
             p = self._pi(torch.as_tensor(obs[a])[None], self.agents.index(a))[0].numpy()
-            out[a] = int(self.rng.choice(N_OPTIONS, p=p / p.sum())) if explore else int(p.argmax())
+            out[a] = choose_option(self.rng, p, explore)
         return out
 
     def store(self, agent: str, tr: dict) -> None:

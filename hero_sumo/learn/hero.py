@@ -66,6 +66,11 @@ def flatten_obs(o: dict, sectors: int = 0) -> np.ndarray:
     return np.concatenate([lidar, o["speed"] * 5.0, o["lane"], o["others"]]).astype(np.float32)
 
 
+def choose_option(rng: np.random.Generator, probs: np.ndarray, explore: bool) -> int:
+    """An option from a policy's probabilities: sampled with ``rng`` when exploring, else the argmax."""
+    return int(rng.choice(N_OPTIONS, p=probs / probs.sum())) if explore else int(probs.argmax())
+
+
 def obs_dim_of(space, sectors: int = 0) -> int:
     """Length of ``flatten_obs`` for an option-level observation space."""
     sp = space.spaces
@@ -282,7 +287,7 @@ class Hero:
         out = {}
         for a in deciding:
             p = self.learners[a].policy(torch.as_tensor(obs[a])[None])[0].numpy()
-            out[a] = int(self.rng.choice(N_OPTIONS, p=p / p.sum())) if explore else int(p.argmax())
+            out[a] = choose_option(self.rng, p, explore)
         return out
 
     def store(self, agent: str, tr: dict) -> None:

@@ -26,6 +26,7 @@ import torch.nn.functional as F
 
 from ..options import N_OPTIONS
 from .common import LearnerBase
+from .hero import choose_option
 from .networks import mlp, polyak_update
 
 
@@ -111,7 +112,7 @@ class MAAC(LearnerBase):
         out = {}
         for a in deciding:
             p = F.softmax(self.policies[self.agents.index(a)](torch.as_tensor(obs[a])[None]), -1)[0].numpy()
-            out[a] = int(self.rng.choice(N_OPTIONS, p=p / p.sum())) if explore else int(p.argmax())
+            out[a] = choose_option(self.rng, p, explore)
         return out
 
     def update(self) -> dict[str, float]:
@@ -144,7 +145,7 @@ class MAAC(LearnerBase):
             logits = self.policies[i](obs[:, i])
             pi = F.softmax(logits, -1)
             with torch.no_grad():
-                cur = torch.stack([self.policies[j](obs[:, j]) for j in range(n)], 1)
+                cur = torch.stack([logits.detach() if j == i else self.policies[j](obs[:, j]) for j in range(n)], 1)
                 sampled = torch.distributions.Categorical(logits=cur).sample()  # (B, n)
             o = torch.distributions.Categorical(probs=pi.detach()).sample()
             sampled[:, i] = o
