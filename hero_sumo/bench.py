@@ -3,10 +3,13 @@
 Throughput of the co-simulation against its own floor, measured in one run.
 
 The workload: the skill-level env of the scenario (default scenarios/merge.sumocfg) driven by
-in-bounds random (v, ω), every learner with a 64x64 camera (the observation) and a 360-ray lidar
-scan each step. The floor: the same steps' components each timed alone, on the same states: SUMO
-step, Bullet physics for dt, the camera renders, the lidar batch. Prints a table, then one JSON
-line: {"steps_per_s", "floor_steps_per_s", "ratio", "components": {name: ms_per_step}, "config"}.
+in-bounds random (v, ω), every learner reading its sensors each step (``--sensors``; default both a
+64x64 camera and a 360-ray lidar). The floor: the same steps' components, each call timed on its
+own inside the run: Bullet physics for dt, the camera renders, the lidar batch, the SUMO step. The
+rest is the env's own overhead. Prints a table, then one JSON line:
+{"steps_per_s", "floor_steps_per_s", "ratio", "components": {name: ms_per_step}, "config", ...}.
+
+``--train`` times stage 2 instead (see :func:`train_bench`).
 """
 
 from __future__ import annotations
@@ -22,25 +25,45 @@ import numpy as np
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "merge.sumocfg"
 
 
+SENSORS = {"none": (), "lidar": ("lidar",), "camera": ("camera",), "both": ("camera", "lidar")}
+
+
 def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int = 64, rays: int = 360,
-        lidar_threads: int = 0) -> dict:
+        lidar_threads: int = 0, sensors: str = "both", renderer: str = "raster") -> dict:
+    """Skill-level env steps/s with the given sensors read every step, against the floor of its
+    components: Bullet physics, the sensors and SUMO, each call timed on its own inside the same
+    steps (so on the very states the run visits); the rest is the env's own overhead."""
     from .env import parallel_env
 
+    if sensors not in SENSORS:
+        raise ValueError(f"sensors must be one of {', '.join(SENSORS)}, got {sensors!r}")
+    used = SENSORS[sensors]
     env = parallel_env(scenario, level="skill", seed=seed, camera_size=camera, lidar_rays=rays, time_limit=10**6,
-                       lidar_threads=lidar_threads)
+                       lidar_threads=lidar_threads, skill_sensors=used, camera_renderer=renderer)
     rng = np.random.default_rng(seed)
-    obs, _ = env.reset(seed=seed)
+    env.reset(seed=seed)
     cs = env.unwrapped.cosim
     agents = list(env.agents)
     space = env.action_space(agents[0])
+    spent = {"physics": 0.0, "cameras": 0.0, "lidar": 0.0, "sumo": 0.0}
 
-    def actions():
-        return {a: rng.uniform(space.low, space.high).astype(np.float32) for a in agents}
+    def timed(name, fn):
+        def call(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[name] += time.perf_counter() - t
+        return call
+
+    cs.world.step = timed("physics", cs.world.step)
+    cs.images = timed("cameras", cs.images)
+    cs.scan = timed("lidar", cs.scan)
+    cs.sumo.step = timed("sumo", cs.sumo.step)
 
     def step() -> float:
-        """One env step plus a lidar scan; an ended episode is reset, and that time returned."""
-        env.step(actions())
-        cs.scan(agents)
+        """One env step with in-bounds random (v, ω); an ended episode is reset, and that time returned."""
+        env.step({a: rng.uniform(space.low, space.high).astype(np.float32) for a in agents})
         if env.agents:
             return 0.0
         r0 = time.perf_counter()
@@ -49,36 +72,14 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
 
     for _ in range(20):  # warm up
         step()
-    # 1. the real thing (resets after crashes excluded: they are timed apart)
+    for k in spent:
+        spent[k] = 0.0
     t0 = time.perf_counter()
-    resets = sum(step() for _ in range(steps))
+    resets = sum(step() for _ in range(steps))  # resets after crashes are timed apart
     total = time.perf_counter() - t0 - resets
-    # 2. the floor: each component alone, same number of steps, from the same kind of state
-    world, sumo = cs.world, cs.sumo
-    comp = {}
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        world.step(cs.dt)
-    comp["physics"] = time.perf_counter() - t0
-    poses = [cs._bullet_poses[a] for a in agents]
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        for p in poses:
-            cs.camera.render(p)
-    comp["cameras"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        cs.lidar.scan(poses)
-    comp["lidar"] = time.perf_counter() - t0
-    moves = {}
-    for a in agents:
-        x, y, yaw = cs._bullet_poses[a]
-        moves[a] = (*cs.frame.bullet_to_sumo(x, y, yaw, cs.specs[a].length), 0.05)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sumo.step(moves)
-    comp["sumo"] = time.perf_counter() - t0
     env.close()
+    comp = {k: v for k, v in spent.items() if k in ("physics", "sumo") or (k == "cameras" and "camera" in used)
+            or (k == "lidar" and "lidar" in used)}
     floor = sum(comp.values())
     ms = {k: v / steps * 1e3 for k, v in comp.items()}
     ms["overhead (sync, rewards, obs)"] = max(0.0, (total - floor) / steps * 1e3)
@@ -87,8 +88,9 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
         "floor_steps_per_s": steps / floor,
         "ratio": floor / total,
         "components": ms,
-        "config": {"scenario": str(scenario), "steps": steps, "agents": len(agents), "camera": f"{camera}x{camera}",
-                   "lidar_rays": rays, "dt": cs.dt, "physics_hz": env.unwrapped.cfg.physics_hz},
+        "config": {"scenario": str(scenario), "steps": steps, "agents": len(agents), "sensors": sensors,
+                   "camera": f"{camera}x{camera}" if "camera" in used else None, "renderer": renderer if "camera" in used else None,
+                   "lidar_rays": rays if "lidar" in used else None, "dt": cs.dt, "physics_hz": env.unwrapped.cfg.physics_hz},
     }
 
 
@@ -140,12 +142,14 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1, help="also measure N worker processes at once against one")
+    p.add_argument("--sensors", choices=list(SENSORS), default="both", help="which sensors every step reads (default both)")
+    p.add_argument("--renderer", choices=["raster", "tiny"], default="raster", help="camera renderer (tiny: TinyRenderer)")
     p.add_argument("--json", action="store_true", help="print only the JSON line")
     args = p.parse_args(argv)
     from .scenario import ScenarioError
 
     try:
-        r = run(args.scenario, steps=args.steps, seed=args.seed)
+        r = run(args.scenario, steps=args.steps, seed=args.seed, sensors=args.sensors, renderer=args.renderer)
         r["reset_ms"] = reset_times(args.scenario)
         if args.workers > 1:
             r["scaling"] = scaling(args.scenario, steps=args.steps, workers=args.workers)
@@ -153,8 +157,9 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if not args.json:
-        print(f"{r['config']['agents']} learners, camera {r['config']['camera']}, lidar {r['config']['lidar_rays']} rays, "
-              f"dt {r['config']['dt']} s, {args.steps} steps")
+        cfg = r["config"]
+        print(f"{cfg['agents']} learners, sensors {cfg['sensors']} (camera {cfg['camera']} {cfg['renderer'] or ''}, "
+              f"lidar {cfg['lidar_rays']} rays), dt {cfg['dt']} s, {args.steps} steps")
         print("| component | ms per step |")
         print("|---|---|")
         for k, v in r["components"].items():

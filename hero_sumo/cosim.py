@@ -21,7 +21,7 @@ import numpy as np
 from .bullet_world import BulletWorld
 from .frames import sumo_angle_to_yaw
 from .scenario import Scenario, load_scenario
-from .sensors import Camera, CameraConfig, Lidar, LidarConfig
+from .sensors import Camera, CameraConfig, Lidar, LidarConfig, RasterCamera
 from .sumo_sim import SumoSimulation, SumoState
 from .vehicle_dynamics import RobotSpec
 
@@ -75,6 +75,7 @@ class CoSim:
         camera: CameraConfig = CameraConfig(),
         sumo_backend: str = "auto",
         sumo_warnings: bool = False,
+        camera_renderer: str = "raster",
     ):
         self.scenario = load_scenario(scenario)
         self.dt = self.scenario.step_length
@@ -89,7 +90,11 @@ class CoSim:
             self.specs[spec.id] = robot_spec
             self.world.add_robot(spec.id, robot_spec, spec.vtype.color or (0.0, 0.6, 1.0))
         self.lidar = Lidar(self.world.client, lidar)
-        self.camera = Camera(self.world.client, camera)
+        if camera_renderer not in ("raster", "tiny"):
+            raise ValueError(f"camera_renderer must be 'raster' or 'tiny', got {camera_renderer!r}")
+        self.camera_renderer = camera_renderer
+        self.camera = Camera(self.world.client, camera)  # TinyRenderer: the reference
+        self.raster = RasterCamera(self.world.ground_view, camera)
         self.traffic: dict[str, VehicleState] = {}
         self._traffic_info: dict = {}
         self.time = 0.0
@@ -154,11 +159,19 @@ class CoSim:
         """Normalised lidar readings for the given learners, one ray batch for all of them."""
         if not ids:
             return {}
-        rows = self.lidar.scan([self._bullet_poses[v] for v in ids])
+        rows = self.lidar.scan([self._bullet_poses[v] for v in ids], self.world.obstacle_circles())
         return dict(zip(ids, rows, strict=True))
 
     def images(self, ids: list[str]) -> dict[str, np.ndarray]:
-        return {v: self.camera.render(self._bullet_poses[v]) for v in ids}
+        """First-person RGB images of the given learners, all from one snapshot of the scene."""
+        if not ids:
+            return {}
+        poses = [self._bullet_poses[v] for v in ids]
+        if self.camera_renderer == "tiny":
+            return {v: self.camera.render(p) for v, p in zip(ids, poses, strict=True)}
+        own = [self.world.robots[v].body for v in ids]
+        images = self.raster.render_many(poses, self.world.visual_snapshot(), own)
+        return dict(zip(ids, images, strict=True))
 
     def close(self) -> None:
         self.sumo.close()

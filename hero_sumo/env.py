@@ -57,8 +57,10 @@ class EnvConfig:
     yaw_jitter: float = 0.0  # rad: ... turned up to this much from the lane direction
     keep_lane_literal: bool = False  # the paper's keep lane: hold v and ω of the last step
     skill_options: tuple[int, ...] = (0, 1, 2, 3)  # skill level: options drawn for the agents
+    skill_sensors: tuple[str, ...] = ("camera",)  # skill level: what the observation carries ("camera", "lidar")
     physics_hz: float = 60.0
     camera_size: int = 64
+    camera_renderer: str = "raster"  # "raster": numpy/OpenCV, TinyRenderer's image at a fraction of its cost; "tiny": TinyRenderer
     lidar_rays: int = 360
     lidar_range: float = 1.5
     lidar_threads: int = 0
@@ -86,6 +88,12 @@ def make_config(**kwargs) -> EnvConfig:
         raise TypeError(f"unknown env option(s) {', '.join(unknown)}; valid: {', '.join(sorted(names))}")
     if "skill_options" in kwargs:
         kwargs["skill_options"] = tuple(int(o) for o in kwargs["skill_options"])
+    if "skill_sensors" in kwargs:
+        sensors = kwargs["skill_sensors"]
+        kwargs["skill_sensors"] = tuple([sensors] if isinstance(sensors, str) else sensors)
+        bad = sorted(set(kwargs["skill_sensors"]) - {"camera", "lidar"})
+        if bad:
+            raise ValueError(f"skill_sensors may hold 'camera' and 'lidar', got {', '.join(map(repr, bad))}")
     return EnvConfig(**kwargs)
 
 
@@ -142,11 +150,13 @@ class HeroParallelEnv(ParallelEnv):
         speed = spaces.Box(-1.0, 1.0, (1,), np.float32)
         if self.level == "skill":
             s = self.cfg.camera_size
-            return spaces.Dict({
-                "image": spaces.Box(0, 255, (s, s, 3), np.uint8), "speed": speed, "lane": lane,
-                "option": spaces.Box(0.0, 1.0, (N_OPTIONS,), np.float32),
-                "direction": spaces.Box(-1.0, 1.0, (1,), np.float32),  # lane change: +1 left, -1 right
-            })  # fmt: skip
+            sp = {"speed": speed, "lane": lane, "option": spaces.Box(0.0, 1.0, (N_OPTIONS,), np.float32),
+                  "direction": spaces.Box(-1.0, 1.0, (1,), np.float32)}  # lane change: +1 left, -1 right
+            if "camera" in self.cfg.skill_sensors:
+                sp["image"] = spaces.Box(0, 255, (s, s, 3), np.uint8)
+            if "lidar" in self.cfg.skill_sensors:
+                sp["lidar"] = spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32)
+            return spaces.Dict(sp)
         return spaces.Dict({
             "lidar": spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32), "speed": speed, "lane": lane,
             "others": spaces.Box(0.0, 1.0, ((len(self.possible_agents) - 1) * N_OPTIONS,), np.float32),
@@ -175,7 +185,7 @@ class HeroParallelEnv(ParallelEnv):
             self.scenario, physics_hz=c.physics_hz,
             lidar=LidarConfig(rays=c.lidar_rays, range=c.lidar_range, threads=c.lidar_threads),
             camera=CameraConfig(width=c.camera_size, height=c.camera_size),
-            sumo_backend=c.sumo_backend, sumo_warnings=c.sumo_warnings,
+            sumo_backend=c.sumo_backend, sumo_warnings=c.sumo_warnings, camera_renderer=c.camera_renderer,
         )  # fmt: skip
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -411,21 +421,27 @@ class HeroParallelEnv(ParallelEnv):
             v[int(o.option)] = 1.0
         return v
 
-    def _skill_observations(self, ids=None) -> dict[str, dict]:
+    def _skill_observations(self, ids=None, sensors=("camera",)) -> dict[str, dict]:
         ids = self.agents if ids is None else ids
-        images = self.cosim.images(ids)
+        images = self.cosim.images(ids) if "camera" in sensors else {}
+        scans = self.cosim.scan(ids) if "lidar" in sensors else {}
         learners = self.cosim.learners
-        return {
-            a: {"image": images[a], "speed": np.array([learners[a].speed], np.float32),
-                "lane": self._lane_onehot(learners[a]), "option": self._option_onehot(a),
-                "direction": np.array([self.option_states[a].direction if self.option_states.get(a) else 0], np.float32)}
-            for a in ids
-        }  # fmt: skip
+        obs = {}
+        for a in ids:
+            o = {"speed": np.array([learners[a].speed], np.float32), "lane": self._lane_onehot(learners[a]),
+                 "option": self._option_onehot(a),
+                 "direction": np.array([self.option_states[a].direction if self.option_states.get(a) else 0], np.float32)}
+            if a in images:
+                o["image"] = images[a]
+            if a in scans:
+                o["lidar"] = scans[a]
+            obs[a] = o
+        return obs
 
     def _observe(self, fresh: list[str]) -> dict[str, dict]:
         """Observations of all live agents; sensors are rendered only for ``fresh`` ones."""
         if self.level == "skill":
-            return self._skill_observations(self.agents)
+            return self._skill_observations(self.agents, self.cfg.skill_sensors)
         scans = self.cosim.scan(fresh)
         learners = self.cosim.learners
         obs = {}

@@ -156,33 +156,70 @@ class LaneGeometry:
         for lane in lanes.values():
             by_edge.setdefault(lane.edge_id, []).append(lane)
         self.edges = {e: sorted(v, key=lambda ln: ln.index) for e, v in by_edge.items()}
+        self._build_grid()
 
     def locate(self, x: float, y: float, margin: float = 0.0) -> LanePoint | None:
         """The lane under (x, y), or None when the point is off every lane (by more than margin).
 
-        Normal lanes win over junction-internal ones where both cover the point.
+        Normal lanes win over junction-internal ones where both cover the point. Only the segments
+        registered in the point's grid cell are measured (plain Python: a few per cell); a margin
+        beyond the grid's reach falls back to all segments.
         """
+        if margin > self._grid_reach:
+            return self._locate_all(x, y, margin)
+        best = None
+        for k in self._grid.get((math.floor(x / self._cell), math.floor(y / self._cell)), ()):
+            ax, ay, dx, dy, len2, half_w, internal = self._seg[k]
+            t = min(max(((x - ax) * dx + (y - ay) * dy) / len2, 0.0), 1.0)
+            ex, ey = x - (ax + t * dx), y - (ay + t * dy)
+            dist = math.sqrt(ex * ex + ey * ey)
+            if dist <= half_w + margin:
+                score = dist / half_w + 2.0 * internal
+                if best is None or score < best[0]:
+                    best = (score, k, t, dist)
+        if best is None:
+            return None
+        return self._lane_point(best[1], best[2], best[3], x, y)
+
+    def _locate_all(self, x: float, y: float, margin: float) -> LanePoint | None:
         p = np.array([x, y])
         t = np.clip(np.sum((p - self._a) * self._d, axis=1) / self._len2, 0.0, 1.0)
-        foot = self._a + t[:, None] * self._d
-        dist = np.linalg.norm(p - foot, axis=1)
+        dist = np.linalg.norm(p - (self._a + t[:, None] * self._d), axis=1)
         inside = dist <= self._half_w + margin
         if not inside.any():
             return None
-        score = np.where(inside, dist / self._half_w + 2.0 * self._internal, np.inf)
-        k = int(np.argmin(score))
-        d = self._d[k]
-        cross = d[0] * (p[1] - self._a[k, 1]) - d[1] * (p[0] - self._a[k, 0])
+        k = int(np.argmin(np.where(inside, dist / self._half_w + 2.0 * self._internal, np.inf)))
+        return self._lane_point(k, float(t[k]), float(dist[k]), x, y)
+
+    def _lane_point(self, k: int, t: float, dist: float, x: float, y: float) -> LanePoint:
+        ax, ay, dx, dy, len2, _, _ = self._seg[k]
+        cross = dx * (y - ay) - dy * (x - ax)
         lane = self.lanes[self._lane_ids[self._lane_of[k]]]
         return LanePoint(
             lane_id=lane.id,
             edge_id=lane.edge_id,
             lane_index=lane.index,
-            offset=float(math.copysign(dist[k], cross)),
-            s=float(self._s0[k] + t[k] * math.sqrt(self._len2[k])),
-            heading=math.atan2(d[1], d[0]),
+            offset=math.copysign(dist, cross),
+            s=float(self._s0[k]) + t * math.sqrt(len2),
+            heading=math.atan2(dy, dx),
             width=lane.width,
         )
+
+    def _build_grid(self, reach: float = 0.2) -> None:
+        """Register every segment in the grid cells its lane area (plus ``reach``) overlaps."""
+        self._seg = [(float(a[0]), float(a[1]), float(d[0]), float(d[1]), float(l2), float(h), float(i))
+                     for a, d, l2, h, i in zip(self._a, self._d, self._len2, self._half_w, self._internal, strict=True)]
+        self._grid_reach = reach
+        self._cell = cell = max(0.25, 2 * float(self._half_w.max()) + 2 * reach)
+        grid: dict[tuple[int, int], list[int]] = {}
+        for k, (ax, ay, dx, dy, _, h, _) in enumerate(self._seg):
+            pad = h + reach
+            x0, x1 = min(ax, ax + dx) - pad, max(ax, ax + dx) + pad
+            y0, y1 = min(ay, ay + dy) - pad, max(ay, ay + dy) + pad
+            for i in range(math.floor(x0 / cell), math.floor(x1 / cell) + 1):
+                for j in range(math.floor(y0 / cell), math.floor(y1 / cell) + 1):
+                    grid.setdefault((i, j), []).append(k)
+        self._grid = grid
 
     def pose_at(self, lane_id: str, s: float, offset: float = 0.0) -> tuple[float, float, float]:
         """(x, y, heading) at distance ``s`` along a lane, shifted ``offset`` to the left."""

@@ -6,8 +6,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
-import pybullet
+
+from ._bullet import pybullet
 
 _MAX_BATCH = 16384  # pybullet's MAX_RAY_INTERSECTION_BATCH_SIZE
 
@@ -22,30 +24,63 @@ class LidarConfig:
 
 
 class Lidar:
+    """A 2-D lidar: rays in the horizontal plane at ``height``, from ``start_radius`` out to
+    ``range`` around each robot, cast by Bullet's ``rayTestBatch`` in one batch for all robots.
+
+    Given circles that enclose every body a ray can hit (``obstacles``), only the rays that pass
+    through one of them are cast: the others read 1.0 either way, so the scan equals casting every
+    ray (tests/test_sensors.py), and Bullet's narrow phase, microseconds per ray that reaches a
+    body, runs only where it can hit.
+    """
+
     def __init__(self, client, config: LidarConfig = LidarConfig()):
         self.client = client
         self.config = config
-        a = 2 * np.pi * np.arange(config.rays) / config.rays
-        self._angles = a
+        self._angles = 2 * np.pi * np.arange(config.rays) / config.rays
 
-    def scan(self, poses: list[tuple[float, float, float]]) -> np.ndarray:
-        """Normalised distances, shape (len(poses), rays), for every pose in one batch."""
+    def scan(self, poses: list[tuple[float, float, float]], obstacles: np.ndarray | None = None) -> np.ndarray:
+        """Normalised distances (distance / range, 1.0 = nothing in range), shape (len(poses), rays).
+
+        ``obstacles``: (M, 3) circles (x, y, radius) in Bullet's frame; a circle centred on a pose
+        is that robot's own (its rays start outside it). None: cast every ray."""
         cfg = self.config
-        if not poses:
-            return np.zeros((0, cfg.rays), np.float32)
-        p = np.asarray(poses, dtype=float)
-        ang = p[:, 2:3] + self._angles[None, :]
-        d = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (n, rays, 2)
-        base = p[:, None, :2]
-        z = np.full(d.shape[:2] + (1,), cfg.height)
-        src = np.concatenate([base + cfg.start_radius * d, z], axis=-1).reshape(-1, 3)
-        dst = np.concatenate([base + cfg.range * d, z], axis=-1).reshape(-1, 3)
-        frac = np.empty(len(src))
-        for i in range(0, len(src), _MAX_BATCH):
-            res = self.client.rayTestBatch(src[i : i + _MAX_BATCH], dst[i : i + _MAX_BATCH], numThreads=cfg.threads)
-            frac[i : i + len(res)] = [r[2] if r[0] >= 0 else 1.0 for r in res]
-        dist = cfg.start_radius + frac * (cfg.range - cfg.start_radius)
-        return (dist / cfg.range).reshape(len(p), cfg.rays).astype(np.float32)
+        p = np.asarray(poses, dtype=float).reshape(-1, 3)
+        ang = p[:, 2:3] + self._angles[None, :]  # (n, rays) directions
+        out = np.ones(ang.shape)
+        if not len(p):
+            return out.astype(np.float32)
+        cast = np.ones(ang.shape, bool) if obstacles is None else self._reachable(p, ang, np.asarray(obstacles, float))
+        rows, cols = np.nonzero(cast)
+        if len(rows):
+            a = ang[rows, cols]
+            d = np.stack([np.cos(a), np.sin(a)], -1)
+            base = p[rows, :2]
+            z = np.full((len(a), 1), cfg.height)
+            src = np.concatenate([base + cfg.start_radius * d, z], -1)
+            dst = np.concatenate([base + cfg.range * d, z], -1)
+            frac = np.empty(len(a))
+            for i in range(0, len(a), _MAX_BATCH):
+                res = self.client.rayTestBatch(src[i : i + _MAX_BATCH], dst[i : i + _MAX_BATCH], numThreads=cfg.threads)
+                frac[i : i + len(res)] = [r[2] if r[0] >= 0 else 1.0 for r in res]
+            out[rows, cols] = (cfg.start_radius + frac * (cfg.range - cfg.start_radius)) / cfg.range
+        return out.astype(np.float32)
+
+    def _reachable(self, p: np.ndarray, ang: np.ndarray, circles: np.ndarray) -> np.ndarray:
+        """(n, rays): the rays whose direction passes through some other body's circle in range."""
+        cfg = self.config
+        circles = circles.reshape(-1, 3)
+        if not len(circles):
+            return np.zeros(ang.shape, bool)
+        dx = circles[None, :, 0] - p[:, None, 0]  # (n, M)
+        dy = circles[None, :, 1] - p[:, None, 1]
+        r = circles[None, :, 2]
+        dist = np.hypot(dx, dy)
+        own = dist < 1e-9
+        half = np.where(dist <= r, np.pi, np.arcsin(np.clip(r / np.maximum(dist, 1e-12), 0.0, 1.0)) + 1e-9)
+        half = np.where((dist - r <= cfg.range) & ~own, half, -1.0)
+        bearing = np.arctan2(dy, dx)
+        off = np.abs((ang[:, None, :] - bearing[..., None] + np.pi) % (2 * np.pi) - np.pi)  # (n, M, rays)
+        return (off <= half[..., None]).any(axis=1)
 
 
 @dataclass(frozen=True)
@@ -82,3 +117,296 @@ class Camera:
             renderer=pybullet.ER_TINY_RENDERER, shadow=0, flags=pybullet.ER_NO_SEGMENTATION_MASK,
         )  # fmt: skip
         return np.asarray(rgba, dtype=np.uint8).reshape(c.height, c.width, 4)[..., :3].copy()
+
+
+# ------------------------------------------------------------------------------------------------
+# The same first-person image, rasterised with numpy and OpenCV from the Bullet scene.
+#
+# TinyRenderer (pybullet's CPU renderer) shades every fragment with a fixed light:
+#   c = int(albedo * (ambient + diffuse * max(0, n.l) + specular * max(0, r_z)^2)),  r = 2 (n.l) n - l
+# with l = normalize(-50, 30, 100) (z up), ambient 0.6, diffuse 0.35, specular 0.05, white clear
+# colour, and samples textures at integer pixel positions (nearest texel, floor). The ground of
+# our scene is a plane, so its image is an exact per-pixel ray-plane intersection; the robots and
+# SUMO's cars are convex boxes (plus small cylinders and a sphere), drawn far to near as flat-shaded
+# polygons. What differs from TinyRenderer (measured by tests/test_sensors.py): polygon edges by
+# up to a pixel, the wheels and the caster drawn as one flat silhouette each, and polygons of
+# touching parts ordered by their centres' depth instead of a z-buffer.
+
+TINY_LIGHT = np.array([-50.0, 30.0, 100.0]) / np.linalg.norm([-50.0, 30.0, 100.0])
+TINY_AMBIENT, TINY_DIFFUSE, TINY_SPECULAR, TINY_SHININESS = 0.6, 0.35, 0.05, 2.0
+# Wheels and casters are drawn as one silhouette each, lit as a side seen from any direction:
+# the mean of TinyRenderer's factor over horizontal normals (ambient + diffuse |l_xy| / pi).
+HULL_SHADE = TINY_AMBIENT + TINY_DIFFUSE * float(np.linalg.norm(TINY_LIGHT[:2])) / math.pi
+
+
+def tiny_shade_factor(normal: np.ndarray) -> np.ndarray:
+    """TinyRenderer's light factor for unit normals (..., 3) in world coordinates (for unit n and
+    l the reflection r = 2 (n.l) n - l is a unit vector already)."""
+    n = np.asarray(normal, dtype=np.float64)
+    nl = n @ TINY_LIGHT
+    r_z = 2.0 * nl * n[..., 2] - TINY_LIGHT[2]
+    return TINY_AMBIENT + TINY_DIFFUSE * np.maximum(nl, 0.0) + TINY_SPECULAR * np.maximum(r_z, 0.0) ** TINY_SHININESS
+
+
+def tiny_albedo(rgba) -> np.ndarray:
+    """A visual's colour as TinyRenderer stores it: white texel times rgba, truncated to bytes."""
+    return np.floor(255 * np.asarray(rgba, np.float32)[:3]).astype(np.float64)
+
+
+def _shade(albedo: np.ndarray, factor) -> tuple[int, int, int]:
+    return tuple(int(v) for v in np.minimum(np.floor(albedo * factor), 255))
+
+
+@dataclass(frozen=True)
+class GroundView:
+    """The ground as Bullet holds it: the road picture on a horizontal quad, grass around it."""
+
+    texture: np.ndarray  # (H, W, 3) uint8, row 0 at the quad's +y edge
+    x0: float  # Bullet coordinates of the quad's (-x, -y) corner
+    y0: float
+    ppm: float  # texels per metre
+    z: float  # height of the road quad
+    grass_rgba: tuple[float, float, float, float]
+    grass_half: float  # the grass box's half extent around the origin
+
+
+@dataclass
+class SceneParts:
+    """The visual shapes of the robots and SUMO's cars at one instant, as arrays (one row a part).
+    ``layout`` changes whenever a body is added or removed; the rows' static facts (body, kind,
+    dims, rgba) stay the same while it does."""
+
+    layout: int
+    body: np.ndarray  # (P,) Bullet body id
+    kind: np.ndarray  # (P,) 0 box, 1 cylinder (axis local z), 2 sphere
+    rotation: np.ndarray  # (P, 3, 3) local -> world
+    position: np.ndarray  # (P, 3)
+    dims: np.ndarray  # (P, 3) box: full extents; cylinder: (length, radius, 0); sphere: (radius, 0, 0)
+    rgba: np.ndarray  # (P, 4)
+
+    def __len__(self) -> int:
+        return len(self.body)
+
+
+_BOX_FACES = np.array([  # corner indices (x, y, z bits) of each face; its outward normal below
+    (0, 2, 6, 4), (1, 5, 7, 3), (0, 4, 5, 1), (2, 3, 7, 6), (0, 1, 3, 2), (4, 6, 7, 5)])
+_BOX_NORMALS = np.array([(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)], float)
+_BOX_CORNERS = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], float) - 0.5
+
+
+def _hull_points(kind: int, dims) -> np.ndarray:
+    """Local surface points of a cylinder (axis z) or sphere: their projection's convex hull is the
+    part's silhouette (an octagonal prism, an octagonal bicone)."""
+    a = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    if kind == 1:
+        length, r = dims[0], dims[1]
+        ring = np.stack([r * np.cos(a), r * np.sin(a)], 1)
+        return np.concatenate([np.c_[ring, np.full(8, -length / 2)], np.c_[ring, np.full(8, length / 2)]])
+    r = dims[0]
+    return np.concatenate([[[0, 0, r], [0, 0, -r]], np.stack([r * np.cos(a), r * np.sin(a), np.zeros(8)], 1)])
+
+
+class _Layout:
+    """What stays the same while the bodies do: which parts are boxes and which are hulls, their
+    local geometry, colours and reach; the order points are laid out in."""
+
+    def __init__(self, parts: SceneParts):
+        is_box = parts.kind == 0
+        self.boxes = np.nonzero(is_box)[0]
+        nb = self.n_boxes = len(self.boxes)
+        dims = parts.dims[self.boxes]
+        self.box_local = _BOX_CORNERS[None] * dims[:, None, :]  # (B, 8, 3)
+        albedo = np.floor(255 * parts.rgba[:, :3].astype(np.float32)).astype(np.float64)  # as TinyRenderer stores it
+        self.box_albedo = albedo[self.boxes]
+        reach, order = [np.linalg.norm(dims, axis=1) / 2], [self.boxes]
+        self.groups = []  # (members, local points)
+        self.hull_slices = []
+        start = 8 * nb
+        groups: dict[tuple, list[int]] = {}
+        for i in np.nonzero(~is_box)[0].tolist():
+            groups.setdefault((int(parts.kind[i]), tuple(parts.dims[i])), []).append(i)
+        for key, members in groups.items():  # the parts of one shape (a robot's wheels, ...) at once
+            local = _hull_points(*key)
+            k = len(local)
+            self.groups.append((np.array(members), local))
+            self.hull_slices.extend((start + j * k, start + (j + 1) * k) for j in range(len(members)))
+            start += k * len(members)
+            reach.append(np.full(len(members), float(np.abs(local).max()) * 1.8))
+            order.append(np.array(members))
+        order = np.concatenate(order)
+        hulls = order[nb:]
+        self.hull_colour = np.minimum(np.floor(albedo[hulls] * HULL_SHADE), 255).astype(int).tolist()
+        self.order, self.n_points = order, start
+        self.reach = np.concatenate(reach)
+        self.body = parts.body[order]
+
+
+class _Scene:
+    """World geometry of one instant, shared by every camera: all points in one array (the boxes'
+    corners, the hulls' points, then every part's centre), the boxes' face normals and colours."""
+
+    def __init__(self, parts: SceneParts, layout: _Layout):
+        self.layout = lay = layout
+        rot, pos = parts.rotation[lay.boxes], parts.position[lay.boxes]
+        corners = pos[:, None, :] + lay.box_local @ rot.transpose(0, 2, 1)  # (B, 8, 3)
+        self.normals = _BOX_NORMALS[None] @ rot.transpose(0, 2, 1)  # (B, 6, 3)
+        shade = np.minimum(np.floor(lay.box_albedo[:, None, :] * tiny_shade_factor(self.normals)[..., None]), 255)
+        self.colours = shade.astype(int).tolist()  # (B, 6) RGB
+        self.face_anchor = corners[:, _BOX_FACES[:, 0]]  # (B, 6, 3): a corner of every face
+        points = [corners.reshape(-1, 3)]
+        for members, local in lay.groups:
+            points.append((parts.position[members, None, :] + local[None] @ parts.rotation[members].transpose(0, 2, 1)).reshape(-1, 3))
+        points.append(parts.position[lay.order])
+        self.points = np.concatenate(points)
+
+
+class RasterCamera:
+    """First-person RGB images of the Bullet scene, TinyRenderer's look at a fraction of its cost.
+
+    ``render_many`` draws every camera of a control step in one call: the ground of all of them
+    in one vectorised pass, then each camera's bodies as polygons (cv2.fillConvexPoly), from one
+    snapshot of the bodies' world geometry shared by all cameras.
+
+    The ground is exact per pixel: the camera rolls and pitches with nothing (it is placed from the
+    robot's x, y and yaw, as the TinyRenderer camera is), so a pixel's ray meets the ground at a
+    distance that depends on its row only, and at a lateral offset proportional to its column.
+    """
+
+    def __init__(self, ground: GroundView, config: CameraConfig = CameraConfig()):
+        self.ground = g = ground
+        self.config = c = config
+        cp, sp = math.cos(math.radians(c.pitch)), math.sin(math.radians(c.pitch))
+        fy = 1.0 / math.tan(math.radians(c.fov) / 2)
+        fx = fy / (c.width / c.height)
+        self._fx, self._fy, self._cp, self._sp = fx, fy, cp, sp
+        self._view_x, self._view_y = 1.05 / fx, 1.05 / fy  # half-width of the view per metre of depth, with a margin
+        # screen x = W/2 (fx x/d + 1), y = H/2 (fy y/d + 1) (y up); image row = H - 1 - y; in 1/16 pixels
+        self._pix_scale = 16 * np.array([c.width / 2 * fx, -c.height / 2 * fy])
+        self._pix_offset = 16 * np.array([c.width / 2, c.height - 1 - c.height / 2])
+        # TinyRenderer samples at integer screen points (x right, y up); image row 0 is the top.
+        a = (2.0 * np.arange(c.width) / c.width - 1.0) / fx  # ray component along the camera's right
+        b = (2.0 * (c.height - 1 - np.arange(c.height)) / c.height - 1.0) / fy  # ... along its up
+        # in the robot's heading frame (ahead h, left l, up z): d = (b sp + cp) h - a l + (b cp - sp) z
+        dz = b * cp - sp
+        down = dz < -1e-12
+        t = np.where(down, (g.z - c.mount_z) / np.where(down, dz, -1.0), np.inf)  # = depth along the view axis
+        rows = np.nonzero(down & (t <= c.far))[0]  # TinyRenderer's depth buffer starts at the far plane
+        self._rows = rows
+        self._ahead = (c.mount_x + t[rows] * (b[rows] * sp + cp)) * g.ppm  # texels ahead of the robot's centre
+        self._left = (-t[rows, None] * a[None, :]) * g.ppm  # (R, W) texels to its left
+        up = tiny_shade_factor(np.array([0.0, 0.0, 1.0]))
+        texture = np.minimum(np.floor(g.texture.astype(np.float32) * np.float32(up)), 255).astype(np.uint8)
+        grass = _shade(tiny_albedo(g.grass_rgba), up)
+        self._tex_hw = texture.shape[:2]
+        self._grass_index = texture.shape[0] * texture.shape[1]  # lookup table: texels, grass, background
+        self._palette = np.concatenate([texture.reshape(-1, 3), np.array([grass, (255, 255, 255)], np.uint8)])
+        self._layout: _Layout | None = None
+
+    def _bases(self, poses) -> np.ndarray:
+        """(n, 4, 3): eye, right, up and forward of each camera, from the robots' poses."""
+        c = self.config
+        p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        cy, sy = np.cos(p[:, 2]), np.sin(p[:, 2])
+        out = np.empty((len(p), 4, 3))
+        out[:, 0] = np.stack([p[:, 0] + c.mount_x * cy, p[:, 1] + c.mount_x * sy, np.full(len(p), c.mount_z)], 1)
+        out[:, 3] = np.stack([cy * self._cp, sy * self._cp, np.full(len(p), -self._sp)], 1)  # forward
+        out[:, 2] = np.stack([cy * self._sp, sy * self._sp, np.full(len(p), self._cp)], 1)  # up
+        out[:, 1] = np.cross(out[:, 3], out[:, 2])  # right
+        return out
+
+    def render(self, pose, parts: SceneParts | None = None) -> np.ndarray:
+        return self.render_many([pose], parts)[0]
+
+    def render_many(self, poses, parts: SceneParts | None = None, own: list[int] | None = None) -> np.ndarray:
+        """(len(poses), height, width, 3) uint8 images; ``own[k]`` is the body camera k sits on."""
+        c, g = self.config, self.ground
+        n = len(poses)
+        images = np.empty((n, c.height, c.width, 3), np.uint8)
+        images[:] = 255
+        if n == 0:
+            return images
+        p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        cy, sy = np.cos(p[:, 2])[:, None, None], np.sin(p[:, 2])[:, None, None]
+        th, tw = self._tex_hw
+        c0 = ((p[:, 0] - g.x0) * g.ppm)[:, None, None]
+        r0 = ((p[:, 1] - g.y0) * g.ppm)[:, None, None]
+        ahead, left = self._ahead[None, :, None], self._left[None]
+        col = np.floor(c0 + ahead * cy - left * sy)  # (n, R, W) texel column ...
+        row = np.floor(r0 + ahead * sy + left * cy)  # ... and texel row counted from the quad's -y edge
+        inside = (col >= 0) & (col < tw) & (row >= 0) & (row < th)
+        index = np.where(inside, (th - 1 - row) * tw + col, self._grass_index).astype(np.intp)
+        if np.abs(p[:, :2]).max() > g.grass_half - c.far - c.mount_x - 1.0:  # the grass box's edge may be in view
+            x = (col / g.ppm + g.x0)
+            y = (row / g.ppm + g.y0)
+            index[~inside & ((np.abs(x) > g.grass_half) | (np.abs(y) > g.grass_half))] = self._grass_index + 1
+        images[:, self._rows] = self._palette[index]
+        if parts is not None and len(parts):
+            if self._layout is None or self._layout_id != parts.layout:
+                self._layout, self._layout_id = _Layout(parts), parts.layout
+            self._draw_bodies(images, _Scene(parts, self._layout), self._bases(p), own)
+        return images
+
+    # -- bodies ---------------------------------------------------------------------------------------
+    def _project(self, cam: np.ndarray) -> np.ndarray:
+        """Camera coordinates (right, up, depth > 0) -> image (col, row) in 1/16 pixels."""
+        return np.rint(cam[..., :2] / cam[..., 2:3] * self._pix_scale + self._pix_offset).astype(np.int32)
+
+    def _clip_near(self, poly: np.ndarray) -> np.ndarray:
+        """Sutherland-Hodgman against the near plane (depth > near) in camera coordinates."""
+        near = self.config.near
+        out = []
+        for i in range(len(poly)):
+            a, b = poly[i], poly[(i + 1) % len(poly)]
+            ina, inb = a[2] > near, b[2] > near
+            if ina:
+                out.append(a)
+            if ina != inb:
+                out.append(a + (b - a) * (near - a[2]) / (b[2] - a[2]))
+        return np.array(out)
+
+    def _draw_bodies(self, images: np.ndarray, scene: _Scene, bases: np.ndarray, own) -> None:
+        """Every camera's view of the bodies, far to near (painter's algorithm), flat-shaded faces."""
+        c, lay = self.config, scene.layout
+        eye, axes = bases[:, 0], bases[:, 1:].transpose(0, 2, 1)  # world offset @ axes -> (right, up, depth)
+        cam = scene.points[None] @ axes - (eye[:, None, :] @ axes)  # (k, points, 3)
+        n, nb = lay.n_points, lay.n_boxes
+        centre, reach = cam[:, n:], lay.reach  # (k, parts, 3)
+        x, y, z = centre[..., 0], centre[..., 1], centre[..., 2]
+        zr = z + reach
+        seen = ((zr > c.near) & (z - reach <= c.far) & (np.abs(x) - reach <= zr * self._view_x)
+                & (np.abs(y) - reach <= zr * self._view_y))
+        if own is not None:
+            seen &= lay.body[None, :] != np.asarray(own)[:, None]
+        if not seen.any():
+            return
+        cam = cam[:, :n]
+        front = cam[..., 2] > c.near
+        safe = cam.copy()
+        safe[..., 2] = np.maximum(safe[..., 2], c.near)  # points behind the lens are only used clipped
+        pix = self._project(safe)
+        front_all = front.all(axis=1).tolist()
+        if nb:  # backface culling, as TinyRenderer: a face is drawn when the eye is on its outer side
+            facing = (np.einsum("bfj,bfj->bf", scene.face_anchor, scene.normals)[None]
+                      < np.einsum("kj,bfj->kbf", eye, scene.normals)).tolist()
+        for k in range(len(bases)):
+            items = np.nonzero(seen[k])[0]
+            img, pk, face = images[k], pix[k], facing[k] if nb else None
+            for i in items[np.argsort(-z[k, items], kind="stable")].tolist():
+                if i < nb:
+                    corners = slice(8 * i, 8 * i + 8)
+                    if front_all[k] or front[k, corners].all():
+                        box = pk[corners]
+                        for f in range(6):
+                            if face[i][f]:
+                                cv2.fillConvexPoly(img, box[_BOX_FACES[f]], scene.colours[i][f], cv2.LINE_8, shift=4)
+                    else:
+                        box = cam[k, corners]
+                        for f in range(6):
+                            if face[i][f]:
+                                clipped = self._clip_near(box[_BOX_FACES[f]])
+                                if len(clipped) >= 3:
+                                    cv2.fillConvexPoly(img, self._project(clipped), scene.colours[i][f], cv2.LINE_8, shift=4)
+                else:
+                    a, b = lay.hull_slices[i - nb]
+                    if front_all[k] or front[k, a:b].all():  # else a wheel or caster against the lens, hidden by its chassis
+                        cv2.fillConvexPoly(img, cv2.convexHull(pk[a:b]), lay.hull_colour[i - nb], cv2.LINE_8, shift=4)

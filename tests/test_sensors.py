@@ -75,3 +75,102 @@ def test_camera_image_changes_when_a_car_is_ahead(world):
     red = (with_car[..., 0] > 150) & (with_car[..., 1] < 80)
     cols = np.nonzero(red.any(axis=0))[0]
     assert 20 < cols.mean() < 44  # the car is in the middle of the view
+
+
+# -- the raster camera: TinyRenderer's image of the same Bullet scene -------------------------------
+
+
+def _drive(env, steps, seed=0):
+    """Random in-bounds (v, ω) for a while: robots and SUMO's cars in all kinds of poses."""
+    rng = np.random.default_rng(seed)
+    space = env.action_space(env.possible_agents[0])
+    for _ in range(steps):
+        env.step({a: rng.uniform(space.low, space.high).astype(np.float32) for a in env.agents})
+        if not env.agents:
+            env.reset()
+
+
+def _agreement(env, size):
+    """Fraction of pixels whose channels all lie within 8 levels of TinyRenderer's, per image."""
+    from hero_sumo.sensors import Camera, CameraConfig, RasterCamera
+
+    cs = env.unwrapped.cosim
+    cfg = CameraConfig(width=size, height=size)
+    tiny, raster = Camera(cs.world.client, cfg), RasterCamera(cs.world.ground_view, cfg)
+    ids = list(env.agents)
+    poses = [cs._bullet_poses[a] for a in ids]
+    ref = np.stack([tiny.render(p) for p in poses]).astype(int)
+    ours = raster.render_many(poses, cs.world.visual_snapshot(), [cs.world.robots[a].body for a in ids]).astype(int)
+    bodies = np.abs(ref - raster.render_many(poses).astype(int)).max(-1) > 30  # pixels where a robot or car stands
+    return (np.abs(ref - ours).max(-1) <= 8).mean(axis=(1, 2)), bodies
+
+
+@pytest.mark.parametrize("road", ["straight", "curved"])
+def test_raster_camera_matches_tinyrenderer_with_cars_in_view(road, nets, tmp_path):
+    from helpers import write_scenario
+
+    import hero_sumo
+
+    net = MERGE if road == "straight" else None
+    if road == "curved":  # robots in both lanes of an arc, a blocker ahead of them, a SUMO car behind
+        vehicles = ('<vehicle id="blocker" type="plodder" route="r" depart="0" departLane="0" departPos="1.6" departSpeed="0.03"/>'
+                    '<vehicle id="a" type="robot" route="r" depart="0" departLane="0" departPos="1.0"/>'
+                    '<vehicle id="b" type="robot" route="r" depart="0" departLane="1" departPos="1.3"/>'
+                    '<vehicle id="car" type="car" route="r" depart="0" departLane="1" departPos="0.5"/>')
+        net = write_scenario(tmp_path, nets["curved"], vehicles)
+    env = hero_sumo.parallel_env(net, level="skill", seed=3, camera_size=64)
+    env.reset(seed=3)
+    worst, body_pixels = 1.0, 0
+    for _ in range(6):
+        frac, bodies = _agreement(env, 64)
+        worst = min(worst, float(frac.min()))
+        body_pixels += int(bodies.sum())
+        _drive(env, 8)
+    env.close()
+    assert body_pixels > 200, "robots and cars must be in view for the comparison to mean something"
+    assert worst >= 0.95
+
+
+def test_raster_camera_draws_the_ground_exactly_where_nothing_stands(world):
+    from hero_sumo.sensors import Camera, CameraConfig, RasterCamera
+
+    cfg = CameraConfig(width=64, height=64)
+    pose = (*world.frame.to_bullet(3.0, -0.15), 0.3)
+    ref = Camera(world.client, cfg).render(pose).astype(int)
+    ours = RasterCamera(world.ground_view, cfg).render(pose).astype(int)
+    assert (np.abs(ref - ours).max(-1) <= 2).mean() >= 0.99  # texels, grass and sky alike
+
+
+def test_raster_camera_is_the_default_and_tinyrenderer_stays_available():
+    import hero_sumo
+
+    images = {}
+    for renderer in ("raster", "tiny"):
+        env = hero_sumo.parallel_env(MERGE, level="skill", seed=0, camera_renderer=renderer)
+        obs, _ = env.reset(seed=0)
+        images[renderer] = np.stack([obs[a]["image"] for a in env.agents]).astype(int)
+        env.close()
+    assert (np.abs(images["raster"] - images["tiny"]).max(-1) <= 8).mean() >= 0.95
+    with pytest.raises(ValueError, match="camera_renderer"):
+        hero_sumo.parallel_env(MERGE, level="skill", camera_renderer="opengl").reset(seed=0)
+
+
+# -- the lidar casts only the rays that can reach a body ------------------------------------------------
+
+
+def test_masked_lidar_reads_exactly_what_casting_every_ray_reads():
+    import hero_sumo
+
+    env = hero_sumo.parallel_env(MERGE, level="skill", seed=1, skill_sensors=("lidar",))
+    env.reset(seed=1)
+    cs = env.unwrapped.cosim
+    hits = 0
+    for _ in range(15):
+        _drive(env, 6, seed=hits)
+        ids = list(env.agents)
+        every = cs.lidar.scan([cs._bullet_poses[a] for a in ids])
+        masked = cs.scan(ids)
+        hits += int((every < 1.0).sum())
+        np.testing.assert_array_equal(np.stack([masked[a] for a in ids]), every)
+    env.close()
+    assert hits > 100  # the robots saw each other and the blocker

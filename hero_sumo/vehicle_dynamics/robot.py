@@ -6,6 +6,7 @@ import math
 import os
 from pathlib import Path
 
+from .._bullet import pybullet
 from .kinematics import RobotSpec, wheel_speeds
 
 _TEMPLATE = Path(__file__).with_name("robot.urdf.in")
@@ -34,6 +35,7 @@ class DiffDriveRobot:
 
     def __init__(self, client, spec: RobotSpec, urdf_dir: str, name: str, color=(0.0, 0.6, 1.0)):
         self.client = client
+        self._cid = client._client  # pose, velocity and motors call pybullet directly: they run every step
         self.spec = spec
         self.name = name
         path = os.path.join(urdf_dir, f"robot_{abs(hash((spec, tuple(color)))) % 10**8}.urdf")
@@ -65,19 +67,19 @@ class DiffDriveRobot:
         """Drive the wheel motors toward the wheel speeds of (v, ω)."""
         left, right = wheel_speeds(v, omega, self.spec)
         torque = self.spec.limits.wheel_torque_max
-        self.client.setJointMotorControlArray(
-            self.body, [self.left, self.right], self.client.VELOCITY_CONTROL,
-            targetVelocities=[left, right], forces=[torque, torque],
+        pybullet.setJointMotorControlArray(
+            self.body, [self.left, self.right], pybullet.VELOCITY_CONTROL,
+            targetVelocities=[left, right], forces=[torque, torque], physicsClientId=self._cid,
         )  # fmt: skip
         self.command = (float(v), float(omega))
 
     def pose(self) -> tuple[float, float, float]:
         """(x, y, yaw) of the chassis centre."""
-        (x, y, _), q = self.client.getBasePositionAndOrientation(self.body)
+        (x, y, _), q = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self._cid)
         yaw = math.atan2(2 * (q[3] * q[2] + q[0] * q[1]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
         return x, y, yaw
 
     def velocity(self, yaw: float) -> tuple[float, float]:
         """(forward speed, yaw rate)."""
-        lin, ang = self.client.getBaseVelocity(self.body)
+        lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self._cid)
         return lin[0] * math.cos(yaw) + lin[1] * math.sin(yaw), ang[2]
