@@ -1,4 +1,5 @@
-"""python -m hero_sumo.bench [SCENARIO] [--steps N] [--workers N] [--json]
+"""python -m hero_sumo.bench [SCENARIO] [--steps N] [--workers N] [--sensors none|lidar|camera|both] [--json]
+   python -m hero_sumo.bench --train [--algo A] [--episodes N] [--workers N] [--json]
 
 Throughput of the co-simulation against its own floor, measured in one run.
 
@@ -94,6 +95,110 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
     }
 
 
+DEFAULT_SKILLS = Path(__file__).resolve().parents[1] / "results" / "merge" / "hero-s0" / "skills.pt"
+
+
+def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 30, warmup: int = 20, workers: int = 1,
+                skills=DEFAULT_SKILLS, seed: int = 0) -> dict:
+    """Stage 2 on frozen skills: control steps per wall second with the learner's updates included,
+    against the option-level env alone (same skills and sensors, random options), in one run.
+
+    Three passes over the same episodes (``warmup`` untimed ones fill the replay buffers so that
+    updates run, then ``episodes`` timed ones): the env alone; training in this process with every
+    part timed (simulation, skill inference, learner updates, the rest); training as ``train`` runs
+    it, ``workers`` rollout processes stepping while this process learns."""
+    import torch
+
+    from .learn.config import episode_seed, make_config
+    from .learn.rollout import make_learner, option_env, run_episode
+    from .learn.sac import load_skills
+    from .learn.workers import RolloutCollector
+
+    torch.set_num_threads(1)
+    skills = Path(skills)
+    if not skills.is_file():
+        raise FileNotFoundError(f"{skills}: skills file not found; pass --skills RUN_DIR/skills.pt")
+    cfg = make_config(str(scenario), "default", algo=algo, episodes=warmup + episodes, skills_file=str(skills), seed=seed,
+                      workers=workers)
+    agent = load_skills(skills)
+    timed = range(warmup + 1, warmup + episodes + 1)
+
+    # 1. the env alone
+    env = option_env(cfg.scenario, agent, cfg, seed=seed)
+    rng = np.random.default_rng(seed)
+    steps, t0 = 0, time.perf_counter()
+    for ep in timed:
+        _, infos = env.reset(seed=episode_seed(seed, ep))
+        while env.agents:
+            _, _, _, _, infos = env.step({a: int(rng.integers(4)) for a in env.agents if infos[a]["needs_decision"]})
+            steps += next(iter(infos.values()))["steps"]
+    env_rate = steps / (time.perf_counter() - t0)
+
+    # 2. training in this process, every part timed
+    spent = {"skills": 0.0, "env": 0.0, "updates": 0.0}
+
+    def timed_call(name, fn):
+        def call(*a, **k):
+            t = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[name] += time.perf_counter() - t
+        return call
+
+    learner = make_learner(cfg, env)
+    for ep in range(1, warmup + 1):
+        run_episode(env, learner, episode_seed(seed, ep), explore=True, train=True)
+    env.skills.act = timed_call("skills", env.skills.act)
+    env.step = timed_call("env", env.step)
+    learner.update = timed_call("updates", learner.update)
+    steps, t0 = 0, time.perf_counter()
+    for ep in timed:
+        steps += run_episode(env, learner, episode_seed(seed, ep), explore=True, train=True)[0]["length"]
+    serial_s = time.perf_counter() - t0
+    env.close()
+    split = {"simulation": spent["env"] - spent["skills"], "skill inference": spent["skills"],
+             "learner updates": spent["updates"]}
+    split["other"] = max(0.0, serial_s - sum(split.values()))
+
+    # 3. training as `train` runs it: rollout workers step while this process learns
+    probe = option_env(cfg.scenario, agent, cfg, seed=seed)
+    learner = make_learner(cfg, probe)
+    probe.close()
+    updates = {"s": 0.0}
+    real_update = learner.update
+
+    def counted():
+        t = time.perf_counter()
+        try:
+            return real_update()
+        finally:
+            updates["s"] += time.perf_counter() - t
+
+    learner.update = counted
+    collector = RolloutCollector(cfg, skills, max(workers, 1))
+    try:
+        collector.start(learner, 1)
+        for ep in range(1, warmup + 1):
+            collector.next_episode(learner, ep)
+        updates["s"], par_steps, t0 = 0.0, 0, time.perf_counter()
+        for ep in timed:
+            par_steps += collector.next_episode(learner, ep)[0]["length"]
+        par_s = time.perf_counter() - t0
+    finally:
+        collector.close()
+    return {
+        "train_steps_per_s": par_steps / par_s,
+        "env_steps_per_s": env_rate,
+        "ratio": par_steps / par_s / env_rate,
+        "train_steps_per_s_in_process": steps / serial_s,
+        "split_ms_per_step": {k: v / steps * 1e3 for k, v in split.items()},
+        "learner_busy": updates["s"] / par_s,
+        "config": {"scenario": str(scenario), "algo": algo, "episodes": episodes, "warmup": warmup, "workers": max(workers, 1),
+                   "control_steps": par_steps, "skills": str(skills)},
+    }
+
+
 def _worker(args) -> float:
     scenario, steps, seed = args
     import torch
@@ -145,9 +250,33 @@ def main(argv=None) -> int:
     p.add_argument("--sensors", choices=list(SENSORS), default="both", help="which sensors every step reads (default both)")
     p.add_argument("--renderer", choices=["raster", "tiny"], default="raster", help="camera renderer (tiny: TinyRenderer)")
     p.add_argument("--json", action="store_true", help="print only the JSON line")
+    p.add_argument("--train", action="store_true", help="time stage 2 (training on frozen skills) instead")
+    p.add_argument("--algo", default="hero", help="--train: the learner (default hero)")
+    p.add_argument("--episodes", type=int, default=30, help="--train: timed episodes (after 20 that fill the buffers)")
+    p.add_argument("--skills", default=str(DEFAULT_SKILLS), help="--train: the frozen skills (default the committed ones)")
     args = p.parse_args(argv)
     from .scenario import ScenarioError
 
+    if args.train:
+        try:
+            r = train_bench(args.scenario, algo=args.algo, episodes=args.episodes, workers=max(args.workers, 1),
+                            skills=args.skills, seed=args.seed)
+        except (ScenarioError, FileNotFoundError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if not args.json:
+            c = r["config"]
+            print(f"stage 2, {c['algo']}, {c['episodes']} timed episodes ({c['control_steps']} control steps), "
+                  f"{c['workers']} rollout worker(s)")
+            print("| part (training in one process) | ms per control step |")
+            print("|---|---|")
+            for k, v in r["split_ms_per_step"].items():
+                print(f"| {k} | {v:.3f} |")
+            print(f"train {r['train_steps_per_s']:.1f} steps/s with workers ({r['train_steps_per_s_in_process']:.1f} in one "
+                  f"process), env alone {r['env_steps_per_s']:.1f} steps/s, ratio {r['ratio']:.2f}, learner busy "
+                  f"{r['learner_busy']:.0%}")
+        print(json.dumps(r))
+        return 0
     try:
         r = run(args.scenario, steps=args.steps, seed=args.seed, sensors=args.sensors, renderer=args.renderer)
         r["reset_ms"] = reset_times(args.scenario)

@@ -149,8 +149,8 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
     out.mkdir(parents=True, exist_ok=True)
     skills = skills or out / "skills.pt"
     if not skills.exists():
+        from .learn.config import make_config, skills_scenario_for
         from .learn.sac import SACConfig, evaluate_skills, save_skills, train_skills
-        from .learn.trainer import make_config, skills_scenario_for
 
         sc = skills_scenario_for(make_config(scenario))
         agent = train_skills(sc, SACConfig(), seed=0)

@@ -32,15 +32,10 @@ def main(argv=None) -> int:
     p.add_argument("--video", help="also write one greedy episode as .mp4 or .gif")
     p.add_argument("--rule", action="store_true", help="also evaluate the rule policy on the run's skills (eval_rule.json)")
     args = p.parse_args(argv)
+    from .learn.config import EVAL_SEED0, config_from_json
+    from .learn.rollout import make_learner, option_env
     from .learn.sac import load_skills
-    from .learn.trainer import (
-        EVAL_SEED0,
-        config_from_json,
-        evaluate_run,
-        make_learner,
-        option_env,
-        run_skills,
-    )
+    from .learn.trainer import evaluate_run, run_skills
 
     run_dir = Path(args.run_dir)
     try:

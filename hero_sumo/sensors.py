@@ -302,16 +302,15 @@ class RasterCamera:
         self._palette = np.concatenate([texture.reshape(-1, 3), np.array([grass, (255, 255, 255)], np.uint8)])
         self._layout: _Layout | None = None
 
-    def _bases(self, poses) -> np.ndarray:
-        """(n, 4, 3): eye, right, up and forward of each camera, from the robots' poses."""
+    def _bases(self, p: np.ndarray) -> np.ndarray:
+        """(n, 4, 3): eye, right, up and forward of each camera, from the robots' (x, y, yaw) (n, 3)."""
         c = self.config
-        p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         cy, sy = np.cos(p[:, 2]), np.sin(p[:, 2])
-        out = np.empty((len(p), 4, 3))
-        out[:, 0] = np.stack([p[:, 0] + c.mount_x * cy, p[:, 1] + c.mount_x * sy, np.full(len(p), c.mount_z)], 1)
-        out[:, 3] = np.stack([cy * self._cp, sy * self._cp, np.full(len(p), -self._sp)], 1)  # forward
-        out[:, 2] = np.stack([cy * self._sp, sy * self._sp, np.full(len(p), self._cp)], 1)  # up
-        out[:, 1] = np.cross(out[:, 3], out[:, 2])  # right
+        out = np.zeros((len(p), 4, 3))
+        out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = p[:, 0] + c.mount_x * cy, p[:, 1] + c.mount_x * sy, c.mount_z
+        out[:, 1, 0], out[:, 1, 1] = sy, -cy  # right = forward x up: the heading turned a quarter clockwise
+        out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = cy * self._sp, sy * self._sp, self._cp  # up
+        out[:, 3, 0], out[:, 3, 1], out[:, 3, 2] = cy * self._cp, sy * self._cp, -self._sp  # forward
         return out
 
     def render(self, pose, parts: SceneParts | None = None) -> np.ndarray:

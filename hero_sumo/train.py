@@ -12,7 +12,7 @@ from .scenario import Scenario, ScenarioError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .learn.trainer import ALGOS, PRESETS
+    from .learn.config import ALGOS, PRESETS
 
     p = argparse.ArgumentParser(prog="python -m hero_sumo.train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -36,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from .learn.checkpoints import NonFiniteLoss
-    from .learn.trainer import make_config, train
+    from .learn.config import make_config
+    from .learn.trainer import train
 
     try:
         Scenario.load(args.scenario)  # bad input fails here, before anything is written

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 import torch
 
-from hero_sumo.learn.hero import Hero, HeroAgent, HeroConfig, SMDPAccumulator, expected_next_value
+from hero_sumo.learn.hero import (
+    Hero,
+    HeroConfig,
+    SMDPAccumulator,
+    expected_next_value,
+    expected_next_value_all,
+)
 from hero_sumo.learn.sac import SACConfig, SkillAgent, from_command, tanh_gaussian_log_prob, to_command
 from hero_sumo.options import Option
 
@@ -23,12 +29,17 @@ def test_tanh_gaussian_log_prob_matches_a_numerical_density():
         assert got == pytest.approx(math.log(num), abs=1e-3)
 
 
-def test_sampled_log_prob_is_consistent_with_the_actions():
+def test_sampled_log_prob_is_the_density_of_the_sampled_actions():
+    torch.manual_seed(0)
     agent = SkillAgent(SACConfig())
-    feat, extras = torch.zeros(5, agent.cfg.features), torch.zeros(5, 10)
+    feat, extras = torch.randn(64, agent.cfg.features), torch.randn(64, 10)
     a, log_pi, mean_a = agent.actor.sample(feat, extras)
-    assert a.shape == (5, 2) and log_pi.shape == (5,)
-    assert torch.all(a.abs() < 1) and torch.isfinite(log_pi).all()
+    mean, log_std = agent.actor(feat, extras)
+    # the density of a = tanh(u) at the returned actions, recomputed from them: N(atanh a) / |d tanh/du|
+    u = torch.atanh(a.clamp(-1 + 1e-6, 1 - 1e-6))
+    expected = (torch.distributions.Normal(mean, log_std.exp()).log_prob(u) - torch.log(1 - a**2)).sum(-1)
+    assert torch.allclose(log_pi, expected, atol=2e-3)
+    assert torch.allclose(mean_a, torch.tanh(mean))
 
 
 def test_action_mapping_round_trips_inside_the_option_bounds():
@@ -49,31 +60,36 @@ def test_smdp_transition_discounts_with_gamma_to_the_k():
     assert tr["k"] == 3 and tr["done"] == 0.0 and tr["option"] == 2
 
 
+def _batch(n, b, obs_dim, m, **values):
+    """A (n, B, ...) batch of HERO transitions, zeros except ``values``."""
+    od = m * 4
+    t = {"obs": torch.zeros(n, b, obs_dim), "option": torch.zeros(n, b, dtype=torch.long), "others": torch.zeros(n, b, od),
+         "ret": torch.zeros(n, b), "next_obs": torch.zeros(n, b, obs_dim), "next_others": torch.zeros(n, b, od),
+         "k": torch.ones(n, b), "done": torch.zeros(n, b)}
+    t.update({k: torch.as_tensor(v) for k, v in values.items()})
+    return t
+
+
 def test_critic_target_bootstraps_with_gamma_to_the_k_and_stops_at_termination():
-    cfg = HeroConfig(gamma=0.5, lr=0.0, critic_lr=0.0)
-    agent = HeroAgent(obs_dim=3, n_others=0, cfg=cfg)
-    for p in agent.critic_target.parameters():
+    cfg = HeroConfig(gamma=0.5, lr=0.0, critic_lr=0.0, actor_lr=0.0)
+    hero = Hero(["a"], obs_dim=3, cfg=cfg, seed=0)
+    for p in hero.critic_target.parameters():
         torch.nn.init.zeros_(p)
-    agent.critic_target.net[-1].bias.data[:] = 8.0  # Q'(s', ·) = 8 everywhere -> V(s') = 8
+    hero.critic_target.net[-1].bias.data[:] = 8.0  # Q'(s', ·) = 8 everywhere -> V(s') = 8
     captured = {}
+    real = hero.critic.forward
 
-    def fake_mse(q, y):
-        captured["y"] = y.clone()
-        return ((q - y) ** 2).mean()
+    def spy(obs, others):
+        q = real(obs, others)
+        captured.setdefault("q", q)
+        return q
 
-    import hero_sumo.learn.hero as hero_mod
-
-    orig = hero_mod.F.mse_loss
-    hero_mod.F.mse_loss = fake_mse
-    try:
-        batch = {"obs": np.zeros((3, 3), np.float32), "option": np.array([0, 1, 2]), "others": np.zeros((3, 0), np.float32),
-                 "ret": np.array([1.0, 1.0, 1.0], np.float32), "next_obs": np.zeros((3, 3), np.float32),
-                 "next_others": np.zeros((3, 0), np.float32), "k": np.array([1, 3, 3], np.float32),
-                 "done": np.array([0.0, 0.0, 1.0], np.float32)}
-        agent.update(batch, None)
-    finally:
-        hero_mod.F.mse_loss = orig
-    assert captured["y"].tolist() == pytest.approx([1 + 0.5 * 8, 1 + 0.125 * 8, 1.0])
+    hero.critic.forward = spy
+    batch = _batch(1, 3, 3, 0, ret=[[1.0, 1.0, 1.0]], k=[[1.0, 3.0, 3.0]], done=[[0.0, 0.0, 1.0]], option=[[0, 1, 2]])
+    out = hero.learn(batch, None)
+    q = captured["q"][0].gather(-1, torch.tensor([[0], [1], [2]])).squeeze(-1).detach()
+    y = torch.tensor([1 + 0.5 * 8, 1 + 0.125 * 8, 1.0])
+    assert out["critic_loss"] == pytest.approx(((q - y) ** 2).mean().item(), rel=1e-6)
 
 
 def test_critic_target_is_the_expectation_over_the_given_opponent_probabilities():
@@ -105,33 +121,151 @@ def test_opponent_model_fits_a_scripted_opponent():
 
     for _ in range(3000):
         o = rng.normal(size=12).astype(np.float32)
-        hero.store_opponents("a", o, scripted(o))
-        hero.store("a", {"obs": o, "option": 0, "others": np.zeros(8, np.float32), "ret": 0.0,
-                         "next_obs": o, "k": 1, "done": 0.0})
+        for agent in "abc":  # updates start once every agent holds transitions
+            hero.store_opponents(agent, o, scripted(o))
+            hero.store(agent, {"obs": o, "option": 0, "others": np.zeros(8, np.float32), "ret": 0.0,
+                               "next_obs": o, "k": 1, "done": 0.0})
     for _ in range(300):
         stats = hero.update()
     test = rng.normal(size=(500, 12)).astype(np.float32)
-    probs = hero.learners["a"].opp_probs(torch.as_tensor(test)).detach().numpy()
+    probs = hero.opp_probs(torch.as_tensor(np.stack([test] * 3))).detach().numpy()[0]
     acc = (probs.argmax(-1) == np.stack([scripted(o) for o in test])).mean()
     assert acc >= 0.9 and stats["opp_acc"] >= 0.9
 
 
-def test_actor_sees_predicted_options_not_true_ones():
-    hero = Hero(["a", "b"], obs_dim=4, cfg=HeroConfig(), seed=0)
-    learner = hero.learners["a"]
-    obs = torch.zeros(1, 4)
+def test_actor_sees_the_opponent_models_predictions_and_no_true_options():
+    torch.manual_seed(0)
+    hero = Hero(["a", "b", "c"], obs_dim=4, cfg=HeroConfig(), seed=0)
+    obs = torch.randn(3, 5, 4)
     seen = {}
-    orig = learner.actor.forward
+    real = hero.actor.forward
 
     def spy(x):
         seen["x"] = x.clone()
-        return orig(x)
+        return real(x)
 
-    learner.actor.forward = spy
-    learner.policy(obs)
-    pred = learner.opp_probs(obs).reshape(1, -1)
-    assert torch.allclose(seen["x"][:, 4:], pred)
-    assert pred.sum().item() == pytest.approx(1.0)  # probabilities, not a one-hot of a true option
+    hero.actor.forward = spy
+    hero.policy(obs)
+    assert seen["x"].shape == (3, 5, 4 + 2 * 4)  # its own observation and the predictions: no slot for true options
+    assert torch.equal(seen["x"][..., :4], obs)
+    assert torch.allclose(seen["x"][..., 4:], hero.opp_probs(obs).flatten(2))
+    with torch.no_grad():  # change the opponent model: the actor's input follows it
+        hero.opp[-1].bias.add_(torch.randn_like(hero.opp[-1].bias) * 3)
+    hero.policy(obs)
+    assert torch.allclose(seen["x"][..., 4:], hero.opp_probs(obs).flatten(2))
+    ablation = Hero(["a", "b", "c"], obs_dim=4, cfg=HeroConfig(opponent_model=False), seed=0)
+    ablation.actor.forward = spy
+    ablation.policy(obs)
+    assert torch.equal(seen["x"][..., 4:], torch.zeros(3, 5, 8))  # hero-noom: no predictions at all
+
+
+def test_the_critics_shortcuts_equal_evaluating_every_joint_option():
+    """forward_combos (the first layer split) and expected (the last layer after the mixture)
+    give what the plain critic gives on every joint option of the others."""
+    torch.manual_seed(0)
+    hero = Hero(["a", "b", "c"], obs_dim=6, cfg=HeroConfig(), seed=0)
+    critic = hero.critic
+    obs = torch.randn(3, 7, 6)
+    combos = torch.tensor([[i, j] for i in range(4) for j in range(4)])
+    others = torch.nn.functional.one_hot(combos, 4).float().reshape(16, 8)
+    plain = torch.stack([critic(obs, others[c].expand(3, 7, 8)) for c in range(16)], 2)  # (n, B, C, A)
+    assert torch.allclose(critic.forward_combos(obs, others), plain, atol=1e-5)
+    weights = torch.softmax(torch.randn(3, 7, 16), -1)
+    assert torch.allclose(critic.expected(obs, others, weights), (weights[..., None] * plain).sum(2), atol=1e-5)
+    # and the batched expectation is the generic one, agent by agent
+    pi, opp = torch.softmax(torch.randn(3, 7, 4), -1), torch.softmax(torch.randn(3, 7, 2, 4), -1)
+    v = expected_next_value_all(critic, pi, opp, obs)
+    for i in range(3):
+        def q_i(o, oth, i=i):
+            return critic(o[None].expand(3, -1, -1), oth[None].expand(3, -1, -1))[i]
+
+        assert torch.allclose(v[i], expected_next_value(q_i, pi[i], opp[i], obs[i]), atol=1e-5)
+
+
+class _OneAgentHero:
+    """HERO's update for one agent with plain nn.Linear networks, as the paper writes it: the
+    reference the batched learner must reproduce."""
+
+    def __init__(self, hero: Hero, i: int):
+        from hero_sumo.learn.networks import member_state, mlp
+
+        cfg, m = hero.cfg, hero.m
+        self.cfg, self.m = cfg, m
+        d = hero.critic.obs_dim
+        h, od = cfg.hidden, m * 4
+        self.opp = mlp([d, h, h, od])
+        self.actor = mlp([d + od, h, h, 4])
+        self.critic = mlp([d + od, h, h, 4])
+        self.critic_t = mlp([d + od, h, h, 4])
+        self.opp.load_state_dict(member_state(hero.opp, i))
+        self.actor.load_state_dict(member_state(hero.actor, i))
+        self.critic.load_state_dict(member_state(hero.critic.net, i))
+        self.critic_t.load_state_dict(member_state(hero.critic_target.net, i))
+        self.opt = {"opp": torch.optim.Adam(self.opp.parameters(), lr=cfg.lr),
+                    "critic": torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr),
+                    "actor": torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)}
+
+    def probs(self, obs):
+        return torch.softmax(self.opp(obs).reshape(len(obs), self.m, 4), -1)
+
+    def policy(self, obs):
+        return torch.softmax(self.actor(torch.cat([obs, self.probs(obs).detach().flatten(1)], -1)), -1)
+
+    def step(self, name, net, loss):
+        self.opt[name].zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), self.cfg.grad_clip)
+        self.opt[name].step()
+
+    def update(self, t, o):
+        import itertools
+
+        cfg = self.cfg
+        logp = torch.log_softmax(self.opp(o["obs"]).reshape(-1, self.m, 4), -1)
+        nll = -logp.gather(-1, o["others_idx"][..., None]).squeeze(-1).mean()
+        self.step("opp", self.opp, nll - cfg.opp_entropy * (-(logp.exp() * logp).sum(-1).mean()))
+        with torch.no_grad():
+            pi_next, p = self.policy(t["next_obs"]), self.probs(t["next_obs"])
+            v = torch.zeros(len(pi_next))
+            for combo in itertools.product(range(4), repeat=self.m):  # the expectation, joint option by joint option
+                w = torch.stack([p[:, j, c] for j, c in enumerate(combo)], 1).prod(1)
+                oth = torch.nn.functional.one_hot(torch.tensor(combo), 4).float().flatten().expand(len(w), -1)
+                v += w * (pi_next * self.critic_t(torch.cat([t["next_obs"], oth], -1))).sum(-1)
+            y = t["ret"] + cfg.gamma ** t["k"] * (1 - t["done"]) * v
+        q_all = self.critic(torch.cat([t["obs"], t["others"]], -1))
+        critic_loss = ((q_all.gather(-1, t["option"][:, None]).squeeze(-1) - y) ** 2).mean()
+        self.step("critic", self.critic, critic_loss)
+        pi = self.policy(t["obs"])
+        entropy = -(pi * torch.log(pi + 1e-8)).sum(-1).mean()
+        actor_loss = -(pi * q_all.detach()).sum(-1).mean() - cfg.entropy_coef * entropy
+        self.step("actor", self.actor, actor_loss)
+        return {"opp_loss": nll.item(), "critic_loss": critic_loss.item(), "actor_loss": actor_loss.item()}
+
+
+def test_batched_update_gives_the_losses_and_weights_of_separate_agents():
+    from hero_sumo.learn.networks import member_state
+
+    torch.manual_seed(0)
+    n, b, d = 3, 64, 7
+    hero = Hero([f"x{i}" for i in range(n)], obs_dim=d, cfg=HeroConfig(grad_clip=0.05), seed=0)  # clipping active
+    rng = np.random.default_rng(1)
+    t = _batch(n, b, d, n - 1, obs=rng.normal(size=(n, b, d)).astype(np.float32),
+               next_obs=rng.normal(size=(n, b, d)).astype(np.float32), ret=rng.normal(size=(n, b)).astype(np.float32),
+               k=rng.integers(1, 5, (n, b)).astype(np.float32), done=(rng.random((n, b)) < 0.2).astype(np.float32),
+               option=rng.integers(0, 4, (n, b)),
+               others=np.eye(4, dtype=np.float32)[rng.integers(0, 4, (n, b, n - 1))].reshape(n, b, -1))
+    o = {"obs": torch.as_tensor(rng.normal(size=(n, b, d)).astype(np.float32)),
+         "others_idx": torch.as_tensor(rng.integers(0, 4, (n, b, n - 1)))}
+    refs = [_OneAgentHero(hero, i) for i in range(n)]
+    for _ in range(3):  # a few updates, so that Adam's moments and the clipping matter
+        got = hero.learn(t, o)
+        want = [r.update({k: v[i] for k, v in t.items()}, {k: v[i] for k, v in o.items()}) for i, r in enumerate(refs)]
+        for key in ("opp_loss", "critic_loss", "actor_loss"):
+            assert got[key] == pytest.approx(np.mean([w[key] for w in want]), rel=1e-4, abs=1e-5)
+    for i, r in enumerate(refs):
+        for net, ref in ((hero.opp, r.opp), (hero.actor, r.actor), (hero.critic.net, r.critic)):
+            for k, v in member_state(net, i).items():
+                assert torch.allclose(v, ref.state_dict()[k], atol=1e-5), (i, k)
 
 
 def test_coma_baseline_is_the_expectation_over_the_policy():
@@ -175,34 +309,33 @@ def test_maac_attention_shapes_and_shared_gradient_scaling():
 
 def test_maac_target_keeps_rewards_unscaled_and_weighs_entropy_by_one_over_reward_scale():
     """The reference's reward_scale is the inverse entropy temperature: y = R + γ^k (Q' - log π' / scale)."""
-    import hero_sumo.learn.maac as maac_mod
     from hero_sumo.learn.maac import MAAC, MAACConfig
 
     cfg = MAACConfig(batch_size=4, learning_starts=1, gamma=0.5, reward_scale=10.0, critic_lr=0.0, pi_lr=0.0)
     m = MAAC(["a", "b"], obs_dim=3, cfg=cfg, seed=0)
     for p in m.critic_t.parameters():
         torch.nn.init.zeros_(p)
-    for q_head in m.critic_t.q:
-        q_head[-1].bias.data[:] = 6.0  # Q' = 6 for every option
-    for pol in m.policies_t:
-        for p in pol.parameters():
-            torch.nn.init.zeros_(p)  # uniform target policies: log π' = log 1/4
+    m.critic_t.q[-1].bias.data[:] = 6.0  # Q' = 6 for every option of every agent
+    for p in m.policies_t.parameters():
+        torch.nn.init.zeros_(p)  # uniform target policies: log π' = log 1/4
     for agent, done in (("a", 0.0), ("b", 1.0)):
         for _ in range(4):
-            m.buffers[agent].add(all_obs=np.zeros(6, np.float32), joint=np.array([0, 1]), option=0, ret=2.0,
-                                 all_next_obs=np.zeros(6, np.float32), k=2.0, done=done)
-    captured = []
-
-    def fake_mse(q, y):
-        captured.append(y.clone())
-        return ((q - y) ** 2).mean()
-
-    orig = maac_mod.F.mse_loss
-    maac_mod.F.mse_loss = fake_mse
-    try:
-        m.update()
-    finally:
-        maac_mod.F.mse_loss = orig
+            m.buffer.add(agent, all_obs=np.zeros(6, np.float32), joint=np.array([0, 1]), option=0, ret=2.0,
+                         all_next_obs=np.zeros(6, np.float32), k=2.0, done=done)
+    y = m.target(m.buffer.sample(4, m.rng))
     expected = 2.0 + 0.25 * (6.0 - np.log(0.25) / 10.0)
-    assert captured[0].tolist() == pytest.approx([expected] * 4, rel=1e-5)
-    assert captured[1].tolist() == pytest.approx([2.0] * 4)  # termination: the reward alone, unscaled
+    assert y[0].tolist() == pytest.approx([expected] * 4, rel=1e-5)
+    assert y[1].tolist() == pytest.approx([2.0] * 4)  # termination: the reward alone, unscaled
+    assert m.update()["critic_loss"] >= 0  # and the update runs on it
+
+
+def test_greedy_skills_in_numpy_are_the_torch_policy():
+    from hero_sumo.learn.sac import EXTRAS, GreedySkillsNumpy
+
+    torch.manual_seed(0)
+    agent = SkillAgent(SACConfig())
+    rng = np.random.default_rng(0)
+    imgs = rng.integers(0, 256, (5, 1, 32, 32)).astype(np.uint8)
+    extras = rng.normal(size=(5, EXTRAS)).astype(np.float32)
+    np.testing.assert_allclose(GreedySkillsNumpy(agent)(imgs, extras), agent.act(imgs, extras, deterministic=True),
+                               atol=1e-5)

@@ -87,23 +87,36 @@ def test_evaluate_on_another_scenario(smoke_run, tmp_path, nets):
     assert json.loads((smoke_run / "eval_s.json").read_text())["scenario"] == str(cfg)
 
 
-def test_resume_after_a_kill_has_no_duplicated_or_missing_rows(smoke_run, tmp_path):
+def _episode_rows(run_dir, name="metrics.csv"):
+    """Rows without the wall-clock column: what a run learned and did, episode by episode."""
+    with open(run_dir / name, newline="") as fh:
+        return [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(fh)]
+
+
+@pytest.mark.slow
+def test_a_run_killed_at_any_moment_resumes_to_the_rows_of_an_uninterrupted_run(smoke_run, tmp_path):
+    base = PY + ["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(smoke_run / "skills.pt"),
+                 "--episodes", "8", "--no-progress"]
+    whole = tmp_path / "whole"
+    out = _run(base[2:] + ["--run-dir", str(whole)])
+    assert out.returncode == 0, out.stderr[-3000:]
     run_dir = tmp_path / "killed"
-    args = PY + ["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(smoke_run / "skills.pt"),
-                 "--run-dir", str(run_dir), "--episodes", "8", "--no-progress"]
-    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(base + ["--run-dir", str(run_dir)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
     deadline = time.time() + 300
     while time.time() < deadline and not (run_dir / "checkpoints" / "resume.pt").exists():
-        time.sleep(0.2)
-    time.sleep(1.5)  # a little past the checkpoint: rows after it must not be duplicated
-    os.killpg(proc.pid, signal.SIGKILL)
+        time.sleep(0.05)
+    rows_at_kill = len(_episode_rows(run_dir)) if (run_dir / "metrics.csv").exists() else 0
+    os.killpg(proc.pid, signal.SIGKILL)  # the workers and the validation process die with it
     proc.wait()
     assert (run_dir / "checkpoints" / "last.pt").exists()
-    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(smoke_run / "skills.pt"),
-                "--run-dir", str(run_dir), "--episodes", "8", "--resume", "--no-progress"])
+    out = _run(base[2:] + ["--run-dir", str(run_dir), "--resume"])
     assert out.returncode == 0, out.stderr[-3000:]
-    episodes = [int(r["episode"]) for r in _rows(run_dir) if r["stage"] == "option"]
-    assert episodes == list(range(1, 9))
+    resumed, uninterrupted = _episode_rows(run_dir), _episode_rows(whole)
+    assert [int(r["episode"]) for r in resumed if r["stage"] == "option"] == list(range(1, 9))
+    assert resumed == uninterrupted  # rewards, losses, everything: bit-identical
+    assert _episode_rows(run_dir, "validation.csv") == _episode_rows(whole, "validation.csv")
+    assert rows_at_kill < len(resumed)  # it was stopped before the end
 
 
 def test_starting_over_an_existing_run_is_refused(smoke_run):
@@ -155,8 +168,8 @@ def test_done_masks_separate_termination_from_truncation(smoke_run):
     """A time limit is stored with done = 0 (bootstrapped), a crash with done = 1."""
     import hero_sumo
     from hero_sumo.learn.hero import Hero, HeroConfig, obs_dim_of
+    from hero_sumo.learn.rollout import run_episode
     from hero_sumo.learn.sac import LearnedSkills, load_skills
-    from hero_sumo.learn.trainer import run_episode
 
     skills = LearnedSkills(load_skills(smoke_run / "skills.pt"))
 
@@ -174,11 +187,12 @@ def test_done_masks_separate_termination_from_truncation(smoke_run):
         learner = Scripted(option, env.possible_agents, dim, HeroConfig(learning_starts=10**9), seed=0)
         episode, _ = run_episode(env, learner, seed=0, explore=False, train=True)
         env.close()
-        buf = learner.buffers["learner_0"]
-        assert len(buf) >= 1
-        last = buf.data["done"][buf.size - 1]
-        assert last == expect_done, (option, episode)
-        assert buf.data["done"][: buf.size - 1].sum() == 0  # only the final transition can be terminal
+        buf = learner.buffer
+        size = int(buf.size[buf.index["learner_0"]])
+        assert size >= 1
+        done = buf.data["done"][buf.index["learner_0"], :size]
+        assert done[-1].item() == expect_done, (option, episode)
+        assert done[:-1].sum().item() == 0  # only the final transition can be terminal
         assert episode["collision"] == bool(expect_done)
 
 

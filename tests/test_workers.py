@@ -1,72 +1,120 @@
-"""Parallel rollout workers: each its own SUMO and Bullet; a failed worker is restarted."""
+"""Rollout workers: each its own SUMO and Bullet, stepping while the learner learns; episodes are
+consumed in a fixed order, and a worker that dies or hangs is replaced."""
 
+import csv
 import subprocess
 import sys
+import time
 
 import pytest
 from conftest import MERGE, ROOT
 
 
-def _cfg(skills):
-    from hero_sumo.learn.trainer import make_config
+def _cfg(skills, **kw):
+    from hero_sumo.learn.config import make_config
 
-    return make_config(str(MERGE), "smoke", skills_file=str(skills), env={"camera_size": 32, "time_limit": 8.0})
+    return make_config(str(MERGE), "smoke", skills_file=str(skills), env={"camera_size": 32, "time_limit": 8.0},
+                       episodes=8, **kw)
 
 
-def test_workers_feed_the_learner_and_a_crashed_worker_is_restarted(tiny_skills):
+def _learner(cfg):
     from hero_sumo.env import parallel_env
-    from hero_sumo.learn.trainer import make_learner
-    from hero_sumo.learn.workers import ParallelCollector
+    from hero_sumo.learn.rollout import make_learner
 
-    cfg = _cfg(tiny_skills)
     probe = parallel_env(MERGE, level="option", camera_size=32)
     learner = make_learner(cfg, probe)
     probe.close()
-    collector = ParallelCollector(cfg, tiny_skills, n_workers=2, seed=0)
+    return learner
+
+
+class _Counting:
+    """Counts what reaches the learner."""
+
+    def __init__(self, learner):
+        self.stored = 0
+        real = learner.store_opponents
+
+        def store_opponents(*a):
+            self.stored += 1
+            return real(*a)
+
+        learner.store_opponents = store_opponents
+
+
+def test_a_worker_that_dies_mid_episode_is_replaced_and_what_it_streamed_reached_the_learner(tiny_skills):
+    from hero_sumo.learn.workers import RolloutCollector
+
+    cfg = _cfg(tiny_skills)
+    learner = _learner(cfg)
+    count = _Counting(learner)
+    collector = RolloutCollector(cfg, tiny_skills, n_workers=2)
+    collector.faults[2] = {"crash_after": 3}  # episode 2's worker dies after its third option-level step
     try:
-        collector.inject_crash(0, after_steps=3)
-        episodes, sizes = [], []
-        for _ in range(5):
-            before = sum(len(b) for b in learner.opp_buffers.values())
-            ep, _ = collector.next_episode(learner)
-            episodes.append(ep)
-            sizes.append((before, sum(len(b) for b in learner.opp_buffers.values())))
-        failed = [i for i, e in enumerate(episodes) if e.get("worker_failed")]
-        assert len(failed) == 1 and episodes[failed[0]]["truncated"]
-        assert collector.restarts == 1 and len(collector.procs) == 2
-        assert all(after >= before for before, after in sizes)  # nothing collected is lost
-        assert sum(not e.get("worker_failed") and e["length"] > 0 for e in episodes) == 4  # training goes on
-        assert all(p.is_alive() for p, _ in collector.procs.values())
+        collector.start(learner, 1)
+        first, _ = collector.next_episode(learner, 1)
+        before = count.stored
+        failed, _ = collector.next_episode(learner, 2)
+        streamed = count.stored - before
+        assert failed["worker_failed"] and failed["truncated"]
+        assert streamed >= 3  # the decisions of its first steps were streamed before it died, and kept
+        assert collector.restarts == 1 and all(w.proc.is_alive() for w in collector.workers)
+        assert [e for e, _ in collector.in_flight()] == [3, 4]  # the replacement runs the next episode of its slot
+        rest = [collector.next_episode(learner, e)[0] for e in (3, 4)]
+        assert not first.get("worker_failed") and all(not e.get("worker_failed") and e["length"] > 0 for e in rest)
     finally:
         collector.close()
 
 
-def test_train_cli_with_two_workers(tiny_skills, tmp_path):
-    run_dir = tmp_path / "w2"
-    out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(tiny_skills),
-                          "--workers", "2", "--run-dir", str(run_dir), "--no-progress"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr[-3000:]
-    import csv
+def test_a_hung_worker_is_given_up_after_the_timeout(tiny_skills):
+    from hero_sumo.learn.workers import RolloutCollector
 
-    rows = [r for r in csv.DictReader(open(run_dir / "metrics.csv")) if r["stage"] == "option"]
-    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4]
+    cfg = _cfg(tiny_skills)
+    learner = _learner(cfg)
+    collector = RolloutCollector(cfg, tiny_skills, n_workers=1, timeout=5.0)
+    collector.faults[1] = {"hang_after": 1}  # hangs after its first option-level step
+    try:
+        collector.start(learner, 1)
+        t0 = time.perf_counter()
+        hung, _ = collector.next_episode(learner, 1)
+        waited = time.perf_counter() - t0
+        assert hung["worker_failed"] and collector.restarts == 1
+        assert waited < 60  # bounded by the timeout (plus starting the replacement), not forever
+        assert collector.next_episode(learner, 2)[0]["length"] > 0  # training goes on
+    finally:
+        collector.close()
+
+
+def _rows(run_dir):
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        return [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(fh) if r["stage"] == "option"]
+
+
+def test_one_seed_and_one_number_of_workers_give_one_run(tiny_skills, tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        run_dir = tmp_path / name
+        out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills",
+                              str(tiny_skills), "--workers", "2", "--episodes", "6", "--run-dir", str(run_dir),
+                              "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr[-3000:]
+        runs.append(_rows(run_dir))
+    assert [int(r["episode"]) for r in runs[0]] == [1, 2, 3, 4, 5, 6]
+    assert any(r["critic_loss"] for r in runs[0])  # updates ran while the workers stepped
+    assert runs[0] == runs[1]
 
 
 def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
     pytest.importorskip("ray", reason="the optional [ray] extra is not installed (pip install '.[ray]')")
-    from hero_sumo.env import parallel_env
-    from hero_sumo.learn.trainer import make_learner
     from hero_sumo.learn.workers import RayCollector
 
     cfg = _cfg(tiny_skills)
-    probe = parallel_env(MERGE, level="option", camera_size=32)
-    learner = make_learner(cfg, probe)
-    probe.close()
-    collector = RayCollector(cfg, tiny_skills, n_workers=2, seed=0, num_cpus=2)
+    learner = _learner(cfg)
+    count = _Counting(learner)
+    collector = RayCollector(cfg, tiny_skills, n_workers=2, num_cpus=2)
     try:
-        episodes = [collector.next_episode(learner)[0] for _ in range(3)]
+        collector.start(learner, 1)
+        episodes = [collector.next_episode(learner, e)[0] for e in (1, 2, 3)]
         assert all(e["length"] > 0 for e in episodes)
-        assert sum(len(b) for b in learner.opp_buffers.values()) > 0
+        assert count.stored > 0
     finally:
         collector.close()

@@ -6,12 +6,13 @@ import numpy as np
 import torch
 
 from ..options import N_OPTIONS
-from .buffers import ReplayBuffer
+from .buffers import AgentReplay
 from .hero import flatten_obs
 
 
 class LearnerBase:
-    """Subclasses set ``self.modules`` (name -> nn.Module or optimizer) and implement act/update."""
+    """Subclasses set ``self.modules`` (name -> nn.Module or optimizer) and ``self.buffer`` and
+    implement act/update."""
 
     def __init__(self, agents: list[str], obs_dim: int, cfg, seed: int):
         self.cfg, self.agents, self.obs_dim = cfg, list(agents), obs_dim
@@ -20,12 +21,12 @@ class LearnerBase:
         torch.manual_seed(seed)
         self.steps = 0
         self.modules: dict = {}
-        self.buffers: dict[str, ReplayBuffer] = {}
+        self.buffer: AgentReplay | None = None
 
-    def central_buffer(self, capacity: int) -> ReplayBuffer:
-        """SMDP transitions with every agent's observation and the joint options."""
+    def central_buffer(self, capacity: int) -> AgentReplay:
+        """Per agent, its SMDP transitions with every agent's observation and the joint options."""
         n, d = self.n, self.obs_dim
-        return ReplayBuffer(capacity, {
+        return AgentReplay(self.agents, capacity, {
             "all_obs": ((n * d,), np.float32), "joint": ((n,), np.int64), "option": ((), np.int64),
             "ret": ((), np.float32), "all_next_obs": ((n * d,), np.float32), "k": ((), np.float32), "done": ((), np.float32),
         })  # fmt: skip
@@ -33,9 +34,16 @@ class LearnerBase:
     def featurize(self, o: dict) -> np.ndarray:
         return flatten_obs(o, self.cfg.lidar_sectors)
 
+    def stacked(self, obs: dict[str, np.ndarray], deciding: list[str]) -> torch.Tensor:
+        """(n, 1, d): the deciding agents' observations in their rows (the others' rows unused)."""
+        x = np.zeros((self.n, 1, self.obs_dim), np.float32)
+        for a in deciding:
+            x[self.agents.index(a), 0] = obs[a]
+        return torch.from_numpy(x)
+
     def store(self, agent: str, tr: dict) -> None:
         tr = {**tr, "joint": np.where(tr["joint"] < 0, 0, tr["joint"])}
-        self.buffers[agent].add(**tr)
+        self.buffer.add(agent, **{k: tr[k] for k in self.buffer.data})
 
     def store_opponents(self, agent, obs, others) -> None:
         """No opponent model."""
@@ -52,8 +60,8 @@ class LearnerBase:
     def state_dict(self, with_buffers: bool = False) -> dict:
         state = {"modules": {k: m.state_dict() for k, m in self.modules.items()}, "steps": self.steps,
                  "rng": self.rng.bit_generator.state}
-        if with_buffers:
-            state["buffers"] = {a: b.state_dict() for a, b in self.buffers.items()}
+        if with_buffers and self.buffer is not None:
+            state["buffer"] = self.buffer.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -61,5 +69,5 @@ class LearnerBase:
             m.load_state_dict(state["modules"][k])
         self.steps = state["steps"]
         self.rng.bit_generator.state = state["rng"]
-        for a, b in state.get("buffers", {}).items():
-            self.buffers[a].load_state_dict(b)
+        if "buffer" in state and self.buffer is not None:
+            self.buffer.load_state_dict(state["buffer"])

@@ -17,6 +17,12 @@ The actor follows the policy gradient with the critic (paper eq. for ∇J), in i
 
 ``opponent_model=False`` is the ablation "hero-noom": the actor sees no predictions and the
 target uses the others' options as last observed.
+
+All agents' networks are evaluated as one (``networks.batched_mlp``: stacked weights, one batched
+matmul per layer), so an update is one forward and one backward pass for every agent; each
+agent's parameters, gradients (clipped per agent) and Adam moments stay its own, so the
+mathematics is that of N separate learners (tests/test_learners.py checks it against them).
+Updates start once every agent holds ``learning_starts`` transitions.
 """
 
 from __future__ import annotations
@@ -30,8 +36,8 @@ import torch
 import torch.nn.functional as F
 
 from ..options import N_OPTIONS
-from .buffers import ReplayBuffer
-from .networks import mlp, polyak_update
+from .buffers import AgentReplay
+from .networks import BatchedLinear, batched_mlp, clip_grad_norm_per_member_, polyak_update
 
 
 @dataclass
@@ -131,118 +137,54 @@ def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor
     return (pi_next * q_expect).sum(-1)
 
 
-class _Critic(torch.nn.Module):
-    def __init__(self, obs_dim, others_dim, hidden):
-        super().__init__()
-        self.net = mlp([obs_dim + others_dim, hidden, hidden, N_OPTIONS])
+class HeroCritic(torch.nn.Module):
+    """Q_i(s, o_i, o_-i) for all agents i at once: (n, B, obs), (n, B, others) -> (n, B, options)."""
 
-    def forward(self, obs, others):
+    def __init__(self, n: int, obs_dim: int, others_dim: int, hidden: int):
+        super().__init__()
+        self.obs_dim = obs_dim
+        self.net = batched_mlp(n, [obs_dim + others_dim, hidden, hidden, N_OPTIONS])
+
+    def forward(self, obs: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
         return self.net(torch.cat([obs, others], -1))
 
     def forward_combos(self, obs: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
-        """Q for every (sample, joint option) pair, (B, C, A). The first layer is linear, so
-        W [s, o] = W_s s + W_o o is formed once per sample and once per joint option."""
-        first = self.net[0]
-        d = obs.shape[1]
-        h = (obs @ first.weight[:, :d].T + first.bias)[:, None, :] + (others @ first.weight[:, d:].T)[None, :, :]
-        return self.net[1:](h)
+        """Q for every (sample, joint option) pair, (n, B, C, A) for obs (n, B, d) and the C joint
+        options' one-hots (C, od)."""
+        n, b = obs.shape[:2]
+        x = self._hidden(obs, others)
+        return self.net[-1](x.reshape(n, -1, x.shape[-1])).reshape(n, b, len(others), -1)
+
+    def expected(self, obs: torch.Tensor, others: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """Σ_c w_c Q(s, ·, o_c), (n, B, A), for joint options o_c (C, od) with weights (n, B, C).
+
+        The last layer is affine, so it is applied once to Σ_c w_c h_c instead of to every h_c."""
+        x = self._hidden(obs, others)  # (n, B, C, H)
+        mixed = (weights[:, :, None, :] @ x).squeeze(2)  # (n, B, H)
+        last = self.net[-1]
+        return torch.baddbmm(last.bias * weights.sum(-1, keepdim=True), mixed, last.weight)
+
+    def _hidden(self, obs: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+        """The last hidden layer for every (sample, joint option): (n, B, C, H). The first layer is
+        linear, so W [s, o] = W_s s + W_o o is formed once per sample and once per joint option."""
+        first, d = self.net[0], self.obs_dim
+        n, b = obs.shape[:2]
+        h = torch.baddbmm(first.bias, obs, first.weight[:, :d])  # (n, B, H)
+        ho = others @ first.weight[:, d:]  # (n, C, H)
+        x = torch.relu_(h[:, :, None, :] + ho[:, None, :, :]).reshape(n, -1, h.shape[-1])
+        for layer in self.net[2:-1]:
+            x = torch.relu_(layer(x)) if isinstance(layer, BatchedLinear) else x
+        return x.reshape(n, b, len(others), -1)
 
 
-class HeroAgent:
-    """The three networks of one agent and their updates."""
-
-    def __init__(self, obs_dim: int, n_others: int, cfg: HeroConfig):
-        self.cfg = cfg
-        self.m = n_others
-        od = n_others * N_OPTIONS
-        h = cfg.hidden
-        self.opp = mlp([obs_dim, h, h, od]) if n_others else None
-        self.actor = mlp([obs_dim + od, h, h, N_OPTIONS])
-        self.critic = _Critic(obs_dim, od, h)
-        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        params = [*self.actor.parameters()]
-        self.actor_opt = torch.optim.Adam(params, lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
-        self.opp_opt = torch.optim.Adam(self.opp.parameters(), lr=cfg.lr) if self.opp is not None else None
-        self.imitation_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.imitation_lr)
-
-    def imitate(self, obs: np.ndarray, option: np.ndarray) -> float:
-        """Warm start: one cross-entropy step of the actor toward a teacher's options."""
-        logp = torch.log(self.policy(torch.as_tensor(obs)) + 1e-8)
-        loss = F.nll_loss(logp, torch.as_tensor(option).long())
-        self.imitation_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        self.imitation_opt.step()
-        return loss.item()
-
-    def opp_probs(self, obs: torch.Tensor) -> torch.Tensor:
-        """π̂(o_-i | s) as (B, M, A)."""
-        if self.opp is None:
-            return obs.new_zeros(obs.shape[0], 0, N_OPTIONS)
-        return F.softmax(self.opp(obs).reshape(-1, self.m, N_OPTIONS), -1)
-
-    def policy(self, obs: torch.Tensor) -> torch.Tensor:
-        """π(o_i | s, ô_-i) probabilities; the ablation feeds zeros for the predictions."""
-        if self.cfg.opponent_model and self.m:
-            pred = self.opp_probs(obs).detach().reshape(obs.shape[0], -1)
-        else:
-            pred = obs.new_zeros(obs.shape[0], self.m * N_OPTIONS)
-        return F.softmax(self.actor(torch.cat([obs, pred], -1)), -1)
-
-    def update(self, batch: dict, opp_batch: dict | None) -> dict[str, float]:
-        cfg = self.cfg
-        t = {k: torch.as_tensor(v) for k, v in batch.items()}
-        out = {}
-        # opponent model: log-likelihood of the others' options + entropy bonus
-        if self.opp is not None and opp_batch is not None and cfg.opponent_model:
-            ob = torch.as_tensor(opp_batch["obs"])
-            seen = torch.as_tensor(opp_batch["others_idx"]).long()  # (B, M)
-            logits = self.opp(ob).reshape(-1, self.m, N_OPTIONS)
-            logp = F.log_softmax(logits, -1)
-            nll = -logp.gather(-1, seen[..., None]).squeeze(-1).mean()
-            entropy = -(logp.exp() * logp).sum(-1).mean()
-            loss = nll - cfg.opp_entropy * entropy
-            self.opp_opt.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.opp.parameters(), cfg.grad_clip)
-            self.opp_opt.step()
-            out.update(opp_loss=nll.item(), opp_acc=(logits.argmax(-1) == seen).float().mean().item())
-        # critic: SMDP target with γ^k, expectation over the opponent model
-        with torch.no_grad():
-            pi_next = self.policy(t["next_obs"])
-            if cfg.opponent_model and self.m and N_OPTIONS**self.m <= cfg.exact_max:
-                v_next = expected_next_value(self.critic_target, pi_next, self.opp_probs(t["next_obs"]), t["next_obs"])
-            else:  # the others' options as last observed (ablation), or the probabilities as input
-                others_next = (self.opp_probs(t["next_obs"]).reshape(len(pi_next), -1) if cfg.opponent_model and self.m
-                               else t["next_others"])
-                v_next = (pi_next * self.critic_target(t["next_obs"], others_next)).sum(-1)
-            y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * v_next
-        q_all = self.critic(t["obs"], t["others"])
-        q = q_all.gather(-1, t["option"].long()[:, None]).squeeze(-1)
-        critic_loss = F.mse_loss(q, y)
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        torch.nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.grad_clip)
-        self.critic_opt.step()
-        # actor: Σ_o π(o|s, ô_-i) Q(s, o, o_-i) + entropy
-        pi = self.policy(t["obs"])
-        q_det = q_all.detach()
-        entropy = -(pi * torch.log(pi + 1e-8)).sum(-1).mean()
-        actor_loss = -(pi * q_det).sum(-1).mean() - cfg.entropy_coef * entropy
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
-        self.actor_opt.step()
-        polyak_update(self.critic, self.critic_target, cfg.tau)
-        out.update(critic_loss=critic_loss.item(), actor_loss=actor_loss.item(), policy_entropy=entropy.item())
-        return out
-
-    def modules(self) -> dict:
-        mods = {"actor": self.actor, "critic": self.critic, "critic_target": self.critic_target,
-                "actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
-        if self.opp is not None:
-            mods.update(opp=self.opp, opp_opt=self.opp_opt)
-        return mods
+def expected_next_value_all(critic_t: HeroCritic, pi_next: torch.Tensor, opp_probs: torch.Tensor,
+                            obs_next: torch.Tensor) -> torch.Tensor:
+    """:func:`expected_next_value` for all agents at once: pi_next (n, B, A), opp_probs (n, B, M, A)."""
+    n, b, m, a = opp_probs.shape
+    combos = torch.tensor(list(itertools.product(range(a), repeat=m)))  # (C, M)
+    weights = opp_probs[:, :, torch.arange(m)[None, :], combos].prod(-1)  # (n, B, C)
+    others = F.one_hot(combos, a).float().reshape(len(combos), m * a)
+    return (pi_next * critic_t.expected(obs_next, others, weights)).sum(-1)
 
 
 class Hero:
@@ -257,79 +199,161 @@ class Hero:
         self.agents = list(agents)
         self.rng = np.random.default_rng(seed)
         torch.manual_seed(seed)
-        m = len(agents) - 1
-        self.learners = {a: HeroAgent(obs_dim, m, cfg) for a in agents}
-        spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "others": ((m * N_OPTIONS,), np.float32),
-                "ret": ((), np.float32), "next_obs": ((obs_dim,), np.float32), "next_others": ((m * N_OPTIONS,), np.float32),
+        n, m, h = len(agents), len(agents) - 1, cfg.hidden
+        self.n, self.m = n, m
+        od = m * N_OPTIONS
+        self.opp = batched_mlp(n, [obs_dim, h, h, od]) if m else None
+        self.actor = batched_mlp(n, [obs_dim + od, h, h, N_OPTIONS])
+        self.critic = HeroCritic(n, obs_dim, od, h)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.opp_opt = torch.optim.Adam(self.opp.parameters(), lr=cfg.lr) if self.opp is not None else None
+        self.imitation_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.imitation_lr)
+        spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "others": ((od,), np.float32),
+                "ret": ((), np.float32), "next_obs": ((obs_dim,), np.float32), "next_others": ((od,), np.float32),
                 "k": ((), np.float32), "done": ((), np.float32)}
-        self.buffers = {a: ReplayBuffer(cfg.buffer_size, spec) for a in agents}
-        self.opp_buffers = {a: ReplayBuffer(cfg.buffer_size, {"obs": ((obs_dim,), np.float32), "others_idx": ((m,), np.int64)})
-                            for a in agents}
-        self.demos = {a: ReplayBuffer(20_000, {"obs": ((obs_dim,), np.float32), "option": ((), np.int64)}) for a in agents}
+        self.buffer = AgentReplay(agents, cfg.buffer_size, spec)
+        self.opp_buffer = AgentReplay(agents, cfg.buffer_size, {"obs": ((obs_dim,), np.float32), "others_idx": ((m,), np.int64)})
+        self.demos = AgentReplay(agents, 20_000, {"obs": ((obs_dim,), np.float32), "option": ((), np.int64)})
         self.steps = 0
+
+    # -- the three networks of every agent -----------------------------------------------------------
+    def opp_probs(self, obs: torch.Tensor) -> torch.Tensor:
+        """π̂(o_-i | s) as (n, B, M, A) for obs (n, B, d)."""
+        if self.opp is None:
+            return obs.new_zeros(*obs.shape[:2], 0, N_OPTIONS)
+        return F.softmax(self.opp(obs).reshape(*obs.shape[:2], self.m, N_OPTIONS), -1)
+
+    def policy(self, obs: torch.Tensor) -> torch.Tensor:
+        """π(o_i | s, ô_-i) probabilities (n, B, A); the ablation feeds zeros for the predictions."""
+        if self.cfg.opponent_model and self.m:
+            pred = self.opp_probs(obs).detach().flatten(2)
+        else:
+            pred = obs.new_zeros(*obs.shape[:2], self.m * N_OPTIONS)
+        return F.softmax(self.actor(torch.cat([obs, pred], -1)), -1)
 
     def featurize(self, o: dict) -> np.ndarray:
         return flatten_obs(o, self.cfg.lidar_sectors)
 
-    def store_demo(self, agent: str, obs: np.ndarray, option: int) -> None:
-        self.demos[agent].add(obs=obs, option=option)
-
-    def imitate(self, updates: int, batch: int = 256) -> float:
-        """Fit every agent's actor to the stored teacher options; returns the last mean loss."""
-        losses = []
-        for _ in range(updates):
-            losses = [self.learners[a].imitate(**self.demos[a].sample(batch, self.rng)) for a in self.agents
-                      if len(self.demos[a])]
-        return float(np.mean(losses)) if losses else float("nan")
-
+    # -- acting and storing -----------------------------------------------------------------------------
     @torch.no_grad()
     def act(self, obs: dict[str, np.ndarray], deciding: list[str], explore: bool) -> dict[str, int]:
-        out = {}
+        if not deciding:
+            return {}
+        x = np.zeros((self.n, 1, len(obs[deciding[0]])), np.float32)  # every agent's network runs; rows of the others unused
         for a in deciding:
-            p = self.learners[a].policy(torch.as_tensor(obs[a])[None])[0].numpy()
-            out[a] = choose_option(self.rng, p, explore)
-        return out
+            x[self.agents.index(a), 0] = obs[a]
+        probs = self.policy(torch.from_numpy(x))[:, 0].numpy()
+        return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
 
     def store(self, agent: str, tr: dict) -> None:
         """An SMDP transition; the others' options at s' are the tail of the flat observation."""
-        m = len(self.agents) - 1
-        next_others = tr["next_obs"][len(tr["next_obs"]) - m * N_OPTIONS:] if m else np.zeros(0, np.float32)
-        self.buffers[agent].add(next_others=next_others, **tr)
+        od = self.m * N_OPTIONS
+        next_others = tr["next_obs"][len(tr["next_obs"]) - od:] if od else np.zeros(0, np.float32)
+        self.buffer.add(agent, next_others=next_others, **{k: tr[k] for k in self.buffer.data if k != "next_others"})
 
     def store_opponents(self, agent: str, obs: np.ndarray, others_idx: np.ndarray) -> None:
-        self.opp_buffers[agent].add(obs=obs, others_idx=others_idx)
+        self.opp_buffer.add(agent, obs=obs, others_idx=others_idx)
 
+    def store_demo(self, agent: str, obs: np.ndarray, option: int) -> None:
+        self.demos.add(agent, obs=obs, option=option)
+
+    def imitate(self, updates: int, batch: int = 256) -> float:
+        """Fit every agent's actor to the stored teacher options; returns the last mean loss."""
+        if self.demos.min_size() == 0:
+            return float("nan")
+        loss = torch.zeros(())
+        for _ in range(updates):
+            b = self.demos.sample(batch, self.rng)
+            logp = torch.log(self.policy(b["obs"]) + 1e-8)  # (n, B, A)
+            loss = F.nll_loss(logp.flatten(0, 1), b["option"].flatten(), reduction="none").reshape(self.n, -1).mean(1)
+            self.imitation_opt.zero_grad(set_to_none=True)
+            loss.sum().backward()
+            self.imitation_opt.step()
+        return loss.mean().item()
+
+    # -- learning --------------------------------------------------------------------------------------
     def update(self) -> dict[str, float]:
         self.steps += 1
         cfg = self.cfg
-        if self.steps % cfg.update_every:
+        if self.steps % cfg.update_every or self.buffer.min_size() < cfg.learning_starts:
             return {}
-        stats: dict[str, list[float]] = {}
-        for a, learner in self.learners.items():
-            buf = self.buffers[a]
-            if len(buf) < cfg.learning_starts:
-                continue
-            opp = self.opp_buffers[a]
-            opp_batch = opp.sample(cfg.batch_size, self.rng) if len(opp) >= cfg.learning_starts else None
-            for k, v in learner.update(buf.sample(cfg.batch_size, self.rng), opp_batch).items():
-                stats.setdefault(k, []).append(v)
-        return {k: float(np.mean(v)) for k, v in stats.items()}
+        batch = self.buffer.sample(cfg.batch_size, self.rng)
+        opp_batch = self.opp_buffer.sample(cfg.batch_size, self.rng) if self.opp_buffer.min_size() >= cfg.learning_starts else None
+        return self.learn(batch, opp_batch)
+
+    def learn(self, t: dict[str, torch.Tensor], opp_batch: dict[str, torch.Tensor] | None) -> dict[str, float]:
+        """One update of every agent's three networks on (n, B, ...) batches; the mean over agents
+        of each loss."""
+        cfg = self.cfg
+        out = {}
+        # opponent model: log-likelihood of the others' options + entropy bonus
+        if self.opp is not None and opp_batch is not None and cfg.opponent_model:
+            seen = opp_batch["others_idx"].long()  # (n, B, M)
+            logits = self.opp(opp_batch["obs"]).reshape(*seen.shape, N_OPTIONS)
+            logp = F.log_softmax(logits, -1)
+            nll = -logp.gather(-1, seen[..., None]).squeeze(-1).mean((1, 2))  # (n,)
+            entropy = -(logp.exp() * logp).sum(-1).mean((1, 2))
+            self.opp_opt.zero_grad(set_to_none=True)
+            (nll - cfg.opp_entropy * entropy).sum().backward()
+            clip_grad_norm_per_member_(self.opp.parameters(), cfg.grad_clip)
+            self.opp_opt.step()
+            out.update(opp_loss=nll.mean().item(), opp_acc=(logits.argmax(-1) == seen).float().mean().item())
+        # critic: SMDP target with γ^k, expectation over the opponent model
+        with torch.no_grad():
+            pi_next = self.policy(t["next_obs"])
+            if cfg.opponent_model and self.m and N_OPTIONS**self.m <= cfg.exact_max:
+                v_next = expected_next_value_all(self.critic_target, pi_next, self.opp_probs(t["next_obs"]), t["next_obs"])
+            else:  # the others' options as last observed (ablation), or the probabilities as input
+                others_next = (self.opp_probs(t["next_obs"]).flatten(2) if cfg.opponent_model and self.m
+                               else t["next_others"])
+                v_next = (pi_next * self.critic_target(t["next_obs"], others_next)).sum(-1)
+            y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * v_next
+        q_all = self.critic(t["obs"], t["others"])
+        q = q_all.gather(-1, t["option"].long()[..., None]).squeeze(-1)
+        critic_loss = ((q - y) ** 2).mean(1)  # (n,)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.sum().backward()
+        clip_grad_norm_per_member_(self.critic.parameters(), cfg.grad_clip)
+        self.critic_opt.step()
+        # actor: Σ_o π(o|s, ô_-i) Q(s, o, o_-i) + entropy
+        pi = self.policy(t["obs"])
+        q_det = q_all.detach()
+        entropy = -(pi * torch.log(pi + 1e-8)).sum(-1).mean(1)
+        actor_loss = -(pi * q_det).sum(-1).mean(1) - cfg.entropy_coef * entropy
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.sum().backward()
+        clip_grad_norm_per_member_(self.actor.parameters(), cfg.grad_clip)
+        self.actor_opt.step()
+        polyak_update(self.critic, self.critic_target, cfg.tau)
+        out.update(critic_loss=critic_loss.mean().item(), actor_loss=actor_loss.mean().item(),
+                   policy_entropy=entropy.mean().item())
+        return out
+
+    # -- checkpoints ------------------------------------------------------------------------------------
+    def modules(self) -> dict:
+        mods = {"actor": self.actor, "critic": self.critic, "critic_target": self.critic_target,
+                "actor_opt": self.actor_opt, "critic_opt": self.critic_opt, "imitation_opt": self.imitation_opt}
+        if self.opp is not None:
+            mods.update(opp=self.opp, opp_opt=self.opp_opt)
+        return mods
 
     def state_dict(self, with_buffers: bool = False) -> dict:
-        state = {"agents": {a: {k: m.state_dict() for k, m in lr.modules().items()} for a, lr in self.learners.items()},
-                 "steps": self.steps, "rng": self.rng.bit_generator.state}
+        state = {"modules": {k: m.state_dict() for k, m in self.modules().items()}, "steps": self.steps,
+                 "rng": self.rng.bit_generator.state}
         if with_buffers:
-            state["buffers"] = {a: b.state_dict() for a, b in self.buffers.items()}
-            state["opp_buffers"] = {a: b.state_dict() for a, b in self.opp_buffers.items()}
+            state["buffers"] = {"buffer": self.buffer.state_dict(), "opp_buffer": self.opp_buffer.state_dict()}
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        for a, mods in state["agents"].items():
-            for k, m in self.learners[a].modules().items():
-                m.load_state_dict(mods[k])
+        if "modules" not in state:
+            raise ValueError("this checkpoint holds HERO's per-agent networks of hero_sumo before 0.2 (no 'modules'); "
+                             "train the run again with this version")
+        for k, m in self.modules().items():
+            if k in state["modules"]:
+                m.load_state_dict(state["modules"][k])
         self.steps = state["steps"]
         self.rng.bit_generator.state = state["rng"]
-        for a, b in state.get("buffers", {}).items():
-            self.buffers[a].load_state_dict(b)
-        for a, b in state.get("opp_buffers", {}).items():
-            self.opp_buffers[a].load_state_dict(b)
+        for k, b in state.get("buffers", {}).items():
+            getattr(self, k).load_state_dict(b)

@@ -3,7 +3,8 @@ and the shared team reward, ε-greedy with ε annealed linearly, a target networ
 
     y = R + γ^k (1 - d) Q'(s', argmax_o Q(s', o))      (SMDP: R summed over the option, k its length)
 
-Same option interface, transitions and frozen skills as HERO; no model of the other agents.
+Same option interface, transitions and frozen skills as HERO; no model of the other agents. The
+agents' Q-networks are evaluated as one (stacked weights), each with its own gradient clipping.
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ import torch
 import torch.nn.functional as F
 
 from ..options import N_OPTIONS
-from .buffers import ReplayBuffer
+from .buffers import AgentReplay
 from .common import LearnerBase
-from .networks import mlp, polyak_update
+from .networks import batched_mlp, clip_grad_norm_per_member_, polyak_update
 
 
 @dataclass
@@ -46,12 +47,13 @@ class IDQN(LearnerBase):
 
     def __init__(self, agents: list[str], obs_dim: int, cfg: IDQNConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)
-        self.q = {a: mlp([obs_dim, cfg.hidden, cfg.hidden, N_OPTIONS]) for a in agents}
-        self.q_target = {a: copy.deepcopy(self.q[a]).requires_grad_(False) for a in agents}
-        self.opt = {a: torch.optim.Adam(self.q[a].parameters(), lr=cfg.lr) for a in agents}
+        self.q = batched_mlp(self.n, [obs_dim, cfg.hidden, cfg.hidden, N_OPTIONS])  # every agent's own Q, as one
+        self.q_target = copy.deepcopy(self.q).requires_grad_(False)
+        self.opt = torch.optim.Adam(self.q.parameters(), lr=cfg.lr)
+        self.modules = {"q": self.q, "q_target": self.q_target, "opt": self.opt}
         spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "ret": ((), np.float32),
                 "next_obs": ((obs_dim,), np.float32), "k": ((), np.float32), "done": ((), np.float32)}
-        self.buffers = {a: ReplayBuffer(cfg.buffer_size, spec) for a in agents}
+        self.buffer = AgentReplay(agents, cfg.buffer_size, spec)
 
     @property
     def epsilon(self) -> float:
@@ -60,55 +62,32 @@ class IDQN(LearnerBase):
 
     @torch.no_grad()
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:
+        if not deciding:
+            return {}
+        greedy = self.q(self.stacked(obs, deciding))[:, 0].argmax(-1).tolist()
         out = {}
         for a in deciding:
             if explore and self.rng.random() < self.epsilon:
                 out[a] = int(self.rng.integers(N_OPTIONS))
             else:
-                out[a] = int(self.q[a](torch.as_tensor(obs[a])[None]).argmax())
+                out[a] = greedy[self.agents.index(a)]
         return out
-
-    def store(self, agent: str, tr: dict) -> None:
-        self.buffers[agent].add(**{k: tr[k] for k in ("obs", "option", "ret", "next_obs", "k", "done")})
 
     def update(self) -> dict[str, float]:
         self.steps += 1
         c = self.cfg
-        if self.steps % c.update_every:
+        if self.steps % c.update_every or self.buffer.min_size() < c.learning_starts:
             return {}
-        losses = []
-        for a in self.agents:
-            if len(self.buffers[a]) < c.learning_starts:
-                continue
-            b = {k: torch.as_tensor(v) for k, v in self.buffers[a].sample(c.batch_size, self.rng).items()}
-            with torch.no_grad():
-                best = self.q[a](b["next_obs"]).argmax(-1, keepdim=True)  # double-Q: online picks ...
-                q_next = self.q_target[a](b["next_obs"]).gather(-1, best).squeeze(-1)  # ... target evaluates
-                y = b["ret"] + c.gamma ** b["k"] * (1.0 - b["done"]) * q_next
-            q = self.q[a](b["obs"]).gather(-1, b["option"].long()[:, None]).squeeze(-1)
-            loss = F.smooth_l1_loss(q, y)
-            self.opt[a].zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.q[a].parameters(), c.grad_clip)
-            self.opt[a].step()
-            polyak_update(self.q[a], self.q_target[a], c.tau)
-            losses.append(loss.item())
-        return {"critic_loss": float(np.mean(losses)), "epsilon": self.epsilon} if losses else {}
-
-    def state_dict(self, with_buffers: bool = False) -> dict:
-        state = {"agents": {a: {"q": self.q[a].state_dict(), "q_target": self.q_target[a].state_dict(),
-                                "opt": self.opt[a].state_dict()} for a in self.agents},
-                 "steps": self.steps, "rng": self.rng.bit_generator.state}
-        if with_buffers:
-            state["buffers"] = {a: b.state_dict() for a, b in self.buffers.items()}
-        return state
-
-    def load_state_dict(self, state: dict) -> None:
-        for a, s in state["agents"].items():
-            self.q[a].load_state_dict(s["q"])
-            self.q_target[a].load_state_dict(s["q_target"])
-            self.opt[a].load_state_dict(s["opt"])
-        self.steps = state["steps"]
-        self.rng.bit_generator.state = state["rng"]
-        for a, b in state.get("buffers", {}).items():
-            self.buffers[a].load_state_dict(b)
+        b = self.buffer.sample(c.batch_size, self.rng)  # (n, B, ...)
+        with torch.no_grad():
+            best = self.q(b["next_obs"]).argmax(-1, keepdim=True)  # double-Q: online picks ...
+            q_next = self.q_target(b["next_obs"]).gather(-1, best).squeeze(-1)  # ... target evaluates
+            y = b["ret"] + c.gamma ** b["k"] * (1.0 - b["done"]) * q_next
+        q = self.q(b["obs"]).gather(-1, b["option"][..., None]).squeeze(-1)
+        loss = F.smooth_l1_loss(q, y, reduction="none").mean(1)  # (n,)
+        self.opt.zero_grad(set_to_none=True)
+        loss.sum().backward()
+        clip_grad_norm_per_member_(self.q.parameters(), c.grad_clip)
+        self.opt.step()
+        polyak_update(self.q, self.q_target, c.tau)
+        return {"critic_loss": loss.mean().item(), "epsilon": self.epsilon}

@@ -11,6 +11,10 @@ term, not the rewards):
   critic: y = R + γ^k (1 - d) (Q'_i(s', o'_i, o'_-i) - α log π'_i(o'_i|s'_i)),  o' ~ target policies
   actor:  L = E[log π(o|s) · (α log π(o|s) - (Q(s, o, o_-i) - Σ_a π(a|s) Q(s, a, o_-i))).detach()]
               + 1e-3 mean(logits²),   o ~ π_i and o_-i ~ the others' current policies
+One update is one round of the reference's: a single critic step on the sum of every agent's loss
+(agent i's on its own batch of SMDP transitions, since its options end on its own clock), then
+one step of every policy. All agents' parts are evaluated at once (batched networks, the heads of
+the attention as one tensor).
 """
 
 from __future__ import annotations
@@ -19,7 +23,6 @@ import copy
 import math
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -27,7 +30,7 @@ import torch.nn.functional as F
 from ..options import N_OPTIONS
 from .common import LearnerBase
 from .hero import choose_option
-from .networks import mlp, polyak_update
+from .networks import BatchedLinear, batched_mlp, clip_grad_norm_per_member_, polyak_update
 
 
 @dataclass
@@ -46,21 +49,34 @@ class MAACConfig:
     lidar_sectors: int = 36
 
 
+def sample_categorical(logits: torch.Tensor) -> torch.Tensor:
+    """One draw per row of softmax(logits) over the last dimension (inverse CDF of a uniform)."""
+    cdf = F.softmax(logits, -1).cumsum(-1)
+    u = torch.rand(cdf.shape[:-1] + (1,), dtype=cdf.dtype)
+    return (cdf < u).sum(-1).clamp(max=logits.shape[-1] - 1)
+
+
 class AttentionCritic(nn.Module):
+    """The attention critic of every agent at once. Per-agent parts (the encoders and the Q heads)
+    are batched networks with one member per agent; the attention heads are shared."""
+
     def __init__(self, n: int, obs_dim: int, hidden: int, heads: int):
         super().__init__()
         assert hidden % heads == 0, "hidden must be a multiple of heads"
         self.n, self.heads, self.d = n, heads, hidden // heads
-        self.state_enc = nn.ModuleList([nn.Sequential(nn.Linear(obs_dim, hidden), nn.LeakyReLU()) for _ in range(n)])
-        self.sa_enc = nn.ModuleList([nn.Sequential(nn.Linear(obs_dim + N_OPTIONS, hidden), nn.LeakyReLU()) for _ in range(n)])
-        self.key = nn.ModuleList([nn.Linear(hidden, self.d, bias=False) for _ in range(heads)])
-        self.query = nn.ModuleList([nn.Linear(hidden, self.d, bias=False) for _ in range(heads)])
-        self.value = nn.ModuleList([nn.Sequential(nn.Linear(hidden, self.d), nn.LeakyReLU()) for _ in range(heads)])
-        self.q = nn.ModuleList([mlp([2 * hidden, hidden, N_OPTIONS], activation=nn.LeakyReLU) for _ in range(n)])
+        self.state_enc = batched_mlp(n, [obs_dim, hidden])
+        self.sa_enc = batched_mlp(n, [obs_dim + N_OPTIONS, hidden])
+        self.key = nn.Parameter(torch.empty(heads, hidden, self.d))
+        self.query = nn.Parameter(torch.empty(heads, hidden, self.d))
+        self.value = BatchedLinear(heads, hidden, self.d)
+        bound = 1.0 / hidden**0.5
+        for p in (self.key, self.query):
+            nn.init.uniform_(p, -bound, bound)
+        self.q = batched_mlp(n, [2 * hidden, hidden, N_OPTIONS], activation=nn.LeakyReLU)
         self.last_attention: torch.Tensor | None = None
 
     def shared_parameters(self):
-        return [p for m in (self.key, self.query, self.value) for p in m.parameters()]
+        return [self.key, self.query, *self.value.parameters()]
 
     def scale_shared_grads(self) -> None:
         """The attention heads get one loss per agent: scale their gradients by 1/N (MAAC)."""
@@ -70,24 +86,34 @@ class AttentionCritic(nn.Module):
 
     def forward(self, obs: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
         """obs (B, N, D), acts one-hot (B, N, A) -> Q (B, N, A) for every agent's own options."""
-        s_enc = [self.state_enc[i](obs[:, i]) for i in range(self.n)]
-        sa_enc = torch.stack([self.sa_enc[i](torch.cat([obs[:, i], acts[:, i]], -1)) for i in range(self.n)], 1)
-        outs, attn_all = [], []
-        for i in range(self.n):
-            others = [j for j in range(self.n) if j != i]
-            e_o = sa_enc[:, others]  # (B, N-1, H)
-            heads, attns = [], []
-            for h in range(self.heads):
-                q = self.query[h](s_enc[i])  # (B, d)
-                k = self.key[h](e_o)  # (B, N-1, d)
-                v = self.value[h](e_o)
-                w = F.softmax((k @ q[..., None]).squeeze(-1) / math.sqrt(self.d), -1)  # (B, N-1)
-                heads.append((w[..., None] * v).sum(1))
-                attns.append(w)
-            attn_all.append(torch.stack(attns, 1))  # (B, heads, N-1)
-            outs.append(self.q[i](torch.cat([s_enc[i], *heads], -1)))
-        self.last_attention = torch.stack(attn_all, 1)  # (B, N, heads, N-1)
-        return torch.stack(outs, 1)
+        n = self.n
+        q = self.own(obs[None].expand(n, -1, -1, -1), acts[None].expand(n, -1, -1, -1))
+        return q.transpose(0, 1)
+
+    def own(self, obs: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
+        """Q_i on agent i's own batch, for all i at once: obs (N, R, N, D) and acts (N, R, N, A), the
+        i-th block holding agent i's batch of joint observations and options -> (N, R, A)."""
+        n, r = obs.shape[:2]
+        i = torch.arange(n)
+        s_enc = F.leaky_relu(self.state_enc(obs[i, :, i]))  # (N, R, H): agent i encodes its own view
+        sa_in = torch.cat([obs, acts], -1).permute(2, 0, 1, 3).reshape(n, n * r, -1)  # encoder j sees agent j everywhere
+        sa_enc = F.leaky_relu(self.sa_enc(sa_in))  # (N_j, N_i R, H)
+        hid = sa_enc.shape[-1]
+        h, d = self.heads, self.d
+
+        def per_head(x, weight):  # (rows, H) @ every head's (H, d) at once -> (heads, rows, d)
+            return (x.reshape(-1, hid) @ weight.permute(1, 0, 2).reshape(hid, h * d)).reshape(-1, h, d).transpose(0, 1)
+
+        q = per_head(s_enc, self.query).reshape(h, 1, n, r, d)  # (heads, 1, N_i, R, d)
+        k = per_head(sa_enc, self.key).reshape(h, n, n, r, d)  # (heads, N_j, N_i, R, d)
+        v = F.leaky_relu(per_head(sa_enc, self.value.weight) + self.value.bias).reshape(h, n, n, r, d)
+        logits = (q * k).sum(-1) / math.sqrt(self.d)  # (heads, N_j, N_i, R)
+        logits = logits.masked_fill(torch.eye(n, dtype=torch.bool)[None, :, :, None], float("-inf"))  # no self-attention
+        w = F.softmax(logits, dim=1)  # over the other agents j
+        x = (w[..., None] * v).sum(1)  # (heads, N_i, R, d)
+        others = ~torch.eye(n, dtype=torch.bool)
+        self.last_attention = w.permute(3, 2, 1, 0)[:, others.T].reshape(r, n, n - 1, self.heads).transpose(2, 3)
+        return self.q(torch.cat([s_enc, x.permute(1, 2, 0, 3).reshape(n, r, -1)], -1))
 
 
 class MAAC(LearnerBase):
@@ -99,69 +125,78 @@ class MAAC(LearnerBase):
         h, n = cfg.hidden, self.n
         self.critic = AttentionCritic(n, obs_dim, h, cfg.heads)
         self.critic_t = copy.deepcopy(self.critic).requires_grad_(False)
-        self.policies = nn.ModuleList([mlp([obs_dim, h, h, N_OPTIONS]) for _ in agents])
+        self.policies = batched_mlp(n, [obs_dim, h, h, N_OPTIONS])
         self.policies_t = copy.deepcopy(self.policies).requires_grad_(False)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
         self.pi_opt = torch.optim.Adam(self.policies.parameters(), lr=cfg.pi_lr)
         self.modules = {"critic": self.critic, "critic_t": self.critic_t, "policies": self.policies,
                         "policies_t": self.policies_t, "critic_opt": self.critic_opt, "pi_opt": self.pi_opt}
-        self.buffers = {a: self.central_buffer(cfg.buffer_size) for a in agents}
+        self.buffer = self.central_buffer(cfg.buffer_size)
 
     @torch.no_grad()
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:
-        out = {}
-        for a in deciding:
-            p = F.softmax(self.policies[self.agents.index(a)](torch.as_tensor(obs[a])[None]), -1)[0].numpy()
-            out[a] = choose_option(self.rng, p, explore)
-        return out
+        if not deciding:
+            return {}
+        probs = F.softmax(self.policies(self.stacked(obs, deciding))[:, 0], -1).numpy()
+        return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
+
+    def _policy_logits(self, policies, obs: torch.Tensor) -> torch.Tensor:
+        """Every agent j's policy on observation j of every batch: obs (n, B, N, D) -> logits (n, B, N, A)."""
+        nb, b, n, d = obs.shape
+        return policies(obs.permute(2, 0, 1, 3).reshape(n, nb * b, d)).reshape(n, nb, b, -1).permute(1, 2, 0, 3)
+
+    @torch.no_grad()
+    def target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """y = R + γ^k (1 - d) (Q'_i(s', o') - α log π'_i(o'_i | s'_i)) on agent i's batch, (n, B)."""
+        c, n, d = self.cfg, self.n, self.obs_dim
+        own = torch.arange(n)
+        nxt = b["all_next_obs"].reshape(n, -1, n, d)
+        logits_t = self._policy_logits(self.policies_t, nxt)  # (n, B, n, A)
+        next_o = sample_categorical(logits_t)  # (n, B, n)
+        mine_next = next_o[own, :, own]  # (n, B): agent i's next option in its batch
+        q_next = self.critic_t.own(nxt, self.onehot(next_o)).gather(-1, mine_next[..., None]).squeeze(-1)
+        logp_next = F.log_softmax(logits_t[own, :, own], -1).gather(-1, mine_next[..., None]).squeeze(-1)
+        return b["ret"] + c.gamma ** b["k"] * (1 - b["done"]) * (q_next - logp_next / c.reward_scale)
 
     def update(self) -> dict[str, float]:
+        """One round as in the reference: one critic step on the sum of the agents' losses (agent
+        i's on its own batch), then every policy's step."""
         self.steps += 1
         c, n, d = self.cfg, self.n, self.obs_dim
+        if self.buffer.min_size() < c.learning_starts:
+            return {}
         alpha = 1.0 / c.reward_scale
-        stats: dict[str, list[float]] = {}
-        for i, a in enumerate(self.agents):
-            if len(self.buffers[a]) < c.learning_starts:
-                continue
-            b = {k: torch.as_tensor(v) for k, v in self.buffers[a].sample(c.batch_size, self.rng).items()}
-            obs, nxt = b["all_obs"].reshape(-1, n, d), b["all_next_obs"].reshape(-1, n, d)
-            acts = self.onehot(b["joint"])
-            with torch.no_grad():
-                logits_t = torch.stack([self.policies_t[j](nxt[:, j]) for j in range(n)], 1)
-                next_o = torch.distributions.Categorical(logits=logits_t).sample()  # (B, n)
-                q_next = self.critic_t(nxt, self.onehot(next_o))[:, i].gather(-1, next_o[:, i:i + 1]).squeeze(-1)
-                logp_next = F.log_softmax(logits_t[:, i], -1).gather(-1, next_o[:, i:i + 1]).squeeze(-1)
-                y = b["ret"] + c.gamma ** b["k"] * (1 - b["done"]) * (q_next - alpha * logp_next)
-            q_all = self.critic(obs, acts)[:, i]
-            q = q_all.gather(-1, b["option"].long()[:, None]).squeeze(-1)
-            critic_loss = F.mse_loss(q, y)
-            self.critic_opt.zero_grad(set_to_none=True)
-            critic_loss.backward()
-            self.critic.scale_shared_grads()
-            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip * n)
-            self.critic_opt.step()
-            # soft actor with the attention critic's baseline; every agent's option drawn from its
-            # current policy, as in the reference
-            logits = self.policies[i](obs[:, i])
-            pi = F.softmax(logits, -1)
-            with torch.no_grad():
-                cur = torch.stack([logits.detach() if j == i else self.policies[j](obs[:, j]) for j in range(n)], 1)
-                sampled = torch.distributions.Categorical(logits=cur).sample()  # (B, n)
-            o = torch.distributions.Categorical(probs=pi.detach()).sample()
-            sampled[:, i] = o
-            joint = self.onehot(sampled)
-            with torch.no_grad():
-                q_i = self.critic(obs, joint)[:, i]
-                baseline = (pi * q_i).sum(-1)
-                q_o = q_i.gather(-1, o[:, None]).squeeze(-1)
-            logp = torch.log(pi.gather(-1, o[:, None]).squeeze(-1) + 1e-8)
-            pol_loss = (logp * (alpha * logp - (q_o - baseline)).detach()).mean() + 1e-3 * (logits**2).mean()
-            self.pi_opt.zero_grad(set_to_none=True)
-            pol_loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.policies[i].parameters(), 0.5)
-            self.pi_opt.step()
-            stats.setdefault("critic_loss", []).append(critic_loss.item())
-            stats.setdefault("actor_loss", []).append(pol_loss.item())
+        b = self.buffer.sample(c.batch_size, self.rng)  # (n, B, ...): agent i's batch in row i
+        bs = b["ret"].shape[1]
+        obs = b["all_obs"].reshape(n, bs, n, d)
+        own = torch.arange(n)
+        acts = self.onehot(b["joint"])  # (n, B, n, A)
+        y = self.target(b)
+        q = self.critic.own(obs, acts).gather(-1, b["option"][..., None]).squeeze(-1)
+        critic_loss = ((q - y) ** 2).mean(1)  # (n,)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.sum().backward()
+        self.critic.scale_shared_grads()
+        torch.nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip * n)
+        self.critic_opt.step()
+        # soft actors with the attention critic's baseline; every agent's option drawn from its
+        # current policy, as in the reference
+        logits = self._policy_logits(self.policies, obs)  # (n, B, n, A)
+        own_logits = logits[own, :, own]  # (n, B, A)
+        pi = F.softmax(own_logits, -1)
+        with torch.no_grad():
+            sampled = sample_categorical(logits.detach())  # (n, B, n)
+            q_i = self.critic.own(obs, self.onehot(sampled))
+            baseline = (pi * q_i).sum(-1)
+            o = sampled[own, :, own]
+            q_o = q_i.gather(-1, o[..., None]).squeeze(-1)
+        logp = torch.log(pi.gather(-1, o[..., None]).squeeze(-1) + 1e-8)
+        pol = (logp * (alpha * logp - (q_o - baseline)).detach()).mean(1)
+        pol = pol + 1e-3 * (own_logits**2).mean((1, 2))
+        self.pi_opt.zero_grad(set_to_none=True)
+        pol.sum().backward()
+        clip_grad_norm_per_member_(self.policies.parameters(), 0.5)
+        self.pi_opt.step()
         polyak_update(self.critic, self.critic_t, c.tau)
         polyak_update(self.policies, self.policies_t, c.tau)
-        return {k: float(np.mean(v)) for k, v in stats.items()}
+        return {"critic_loss": critic_loss.mean().item(), "actor_loss": pol.mean().item()}

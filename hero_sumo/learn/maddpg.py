@@ -4,6 +4,8 @@ agent Q_i(s_1..s_N, o_1..o_N), the straight-through Gumbel-softmax for the actor
   critic: y = R + γ^k (1 - d) Q'_i(x', ô'_1..ô'_N),  ô'_j = onehot(gumbel_softmax(μ'_j(s'_j)))  (target actors)
   actor:  L = -Q_i(x, o_1.., ST-Gumbel(μ_i(s_i)), ..o_N) + 1e-3 · mean(logits²)   (others' options from the buffer)
   gradients clipped at 0.5, Polyak targets (as in the reference implementation).
+All agents' actors and critics are evaluated as one (stacked weights); each keeps its own
+parameters, gradient clipping and Adam moments.
 """
 
 from __future__ import annotations
@@ -11,13 +13,12 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 
 from ..options import N_OPTIONS
 from .common import LearnerBase
-from .networks import mlp, polyak_update
+from .networks import batched_mlp, clip_grad_norm_per_member_, polyak_update
 
 
 @dataclass
@@ -47,60 +48,61 @@ class MADDPG(LearnerBase):
     def __init__(self, agents, obs_dim, cfg: MADDPGConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)
         h, n = cfg.hidden, self.n
-        self.actors = [mlp([obs_dim, h, h, N_OPTIONS]) for _ in agents]
-        self.critics = [mlp([n * obs_dim + n * N_OPTIONS, h, h, 1]) for _ in agents]
-        self.actors_t = [copy.deepcopy(m).requires_grad_(False) for m in self.actors]
-        self.critics_t = [copy.deepcopy(m).requires_grad_(False) for m in self.critics]
-        self.actor_opts = [torch.optim.Adam(m.parameters(), lr=cfg.lr) for m in self.actors]
-        self.critic_opts = [torch.optim.Adam(m.parameters(), lr=cfg.lr) for m in self.critics]
-        for i in range(n):
-            self.modules.update({f"actor{i}": self.actors[i], f"critic{i}": self.critics[i], f"actor_t{i}": self.actors_t[i],
-                                 f"critic_t{i}": self.critics_t[i], f"actor_opt{i}": self.actor_opts[i],
-                                 f"critic_opt{i}": self.critic_opts[i]})
-        self.buffers = {a: self.central_buffer(cfg.buffer_size) for a in agents}
+        self.actors = batched_mlp(n, [obs_dim, h, h, N_OPTIONS])  # every agent's actor, as one
+        self.critics = batched_mlp(n, [n * obs_dim + n * N_OPTIONS, h, h, 1])  # every agent's centralised critic
+        self.actors_t = copy.deepcopy(self.actors).requires_grad_(False)
+        self.critics_t = copy.deepcopy(self.critics).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actors.parameters(), lr=cfg.lr)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr)
+        self.modules = {"actors": self.actors, "critics": self.critics, "actors_t": self.actors_t, "critics_t": self.critics_t,
+                        "actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
+        self.buffer = self.central_buffer(cfg.buffer_size)
 
     @torch.no_grad()
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:
-        out = {}
-        for a in deciding:
-            logits = self.actors[self.agents.index(a)](torch.as_tensor(obs[a])[None])
-            out[a] = int((gumbel_softmax_st(logits, self.cfg.gumbel_temperature) if explore else logits).argmax())
-        return out
+        if not deciding:
+            return {}
+        logits = self.actors(self.stacked(obs, deciding))[:, 0]  # (n, A)
+        choice = (gumbel_softmax_st(logits, self.cfg.gumbel_temperature) if explore else logits).argmax(-1).tolist()
+        return {a: choice[self.agents.index(a)] for a in deciding}
+
+    def _all_actors(self, actors, obs: torch.Tensor) -> torch.Tensor:
+        """Every actor j on the j-th observation of every batch: obs (n_batches, B, n, d) -> logits
+        (n_batches, B, n, A)."""
+        nb, b, n, d = obs.shape
+        x = obs.permute(2, 0, 1, 3).reshape(n, nb * b, d)  # actor j sees observation j of every batch
+        return actors(x).reshape(n, nb, b, -1).permute(1, 2, 0, 3)
 
     def update(self) -> dict[str, float]:
         self.steps += 1
         c, n, d = self.cfg, self.n, self.obs_dim
-        stats: dict[str, list[float]] = {}
-        for i, a in enumerate(self.agents):
-            if len(self.buffers[a]) < c.learning_starts:
-                continue
-            b = {k: torch.as_tensor(v) for k, v in self.buffers[a].sample(c.batch_size, self.rng).items()}
-            obs = b["all_obs"].reshape(-1, n, d)
-            nxt = b["all_next_obs"].reshape(-1, n, d)
-            acts = self.onehot(b["joint"])  # (B, n, A)
-            with torch.no_grad():
-                target_acts = torch.stack([gumbel_softmax_st(self.actors_t[j](nxt[:, j]), c.gumbel_temperature)
-                                           for j in range(n)], 1)
-                q_next = self.critics_t[i](torch.cat([b["all_next_obs"], target_acts.flatten(1)], -1)).squeeze(-1)
-                y = b["ret"] + c.gamma ** b["k"] * (1.0 - b["done"]) * q_next
-            q = self.critics[i](torch.cat([b["all_obs"], acts.flatten(1)], -1)).squeeze(-1)
-            critic_loss = F.mse_loss(q, y)
-            self.critic_opts[i].zero_grad(set_to_none=True)
-            critic_loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.critics[i].parameters(), c.grad_clip)
-            self.critic_opts[i].step()
-            logits = self.actors[i](obs[:, i])
-            own = gumbel_softmax_st(logits, c.gumbel_temperature)
-            joint = torch.cat([acts[:, :i], own[:, None], acts[:, i + 1:]], 1)
-            actor_loss = -self.critics[i](torch.cat([b["all_obs"], joint.flatten(1)], -1)).mean()
-            actor_loss = actor_loss + c.logit_reg * (logits**2).mean()
-            self.actor_opts[i].zero_grad(set_to_none=True)
-            actor_loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.actors[i].parameters(), c.grad_clip)
-            self.actor_opts[i].step()
-            stats.setdefault("critic_loss", []).append(critic_loss.item())
-            stats.setdefault("actor_loss", []).append(actor_loss.item())
-        for i in range(n):
-            polyak_update(self.actors[i], self.actors_t[i], c.tau)
-            polyak_update(self.critics[i], self.critics_t[i], c.tau)
-        return {k: float(np.mean(v)) for k, v in stats.items()}
+        if self.buffer.min_size() < c.learning_starts:
+            return {}
+        b = self.buffer.sample(c.batch_size, self.rng)  # (n, B, ...): agent i's batch in row i
+        obs = b["all_obs"].reshape(n, -1, n, d)
+        nxt = b["all_next_obs"].reshape(n, -1, n, d)
+        acts = self.onehot(b["joint"])  # (n, B, n, A)
+        with torch.no_grad():
+            target_acts = gumbel_softmax_st(self._all_actors(self.actors_t, nxt), c.gumbel_temperature)
+            q_next = self.critics_t(torch.cat([b["all_next_obs"], target_acts.flatten(2)], -1)).squeeze(-1)
+            y = b["ret"] + c.gamma ** b["k"] * (1.0 - b["done"]) * q_next
+        q = self.critics(torch.cat([b["all_obs"], acts.flatten(2)], -1)).squeeze(-1)
+        critic_loss = ((q - y) ** 2).mean(1)  # (n,)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.sum().backward()
+        clip_grad_norm_per_member_(self.critics.parameters(), c.grad_clip)
+        self.critic_opt.step()
+        own_obs = obs[torch.arange(n), :, torch.arange(n)]  # (n, B, d): agent i's own view in its batch
+        logits = self.actors(own_obs)
+        own = gumbel_softmax_st(logits, c.gumbel_temperature)
+        mine = torch.eye(n, dtype=torch.bool)[:, None, :, None]  # (n, 1, n, 1): agent i's slot in batch i
+        joint = torch.where(mine, own[:, :, None, :], acts)  # the others' options from the buffer
+        actor_loss = -self.critics(torch.cat([b["all_obs"], joint.flatten(2)], -1)).squeeze(-1).mean(1)
+        actor_loss = actor_loss + c.logit_reg * (logits**2).mean((1, 2))
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.sum().backward()
+        clip_grad_norm_per_member_(self.actors.parameters(), c.grad_clip)
+        self.actor_opt.step()
+        polyak_update(self.actors, self.actors_t, c.tau)
+        polyak_update(self.critics, self.critics_t, c.tau)
+        return {"critic_loss": critic_loss.mean().item(), "actor_loss": actor_loss.mean().item()}

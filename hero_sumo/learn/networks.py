@@ -56,3 +56,58 @@ def polyak_update(net: nn.Module, target: nn.Module, tau: float) -> None:
     """target <- tau * net + (1 - tau) * target."""
     for p, tp in zip(net.parameters(), target.parameters(), strict=True):
         tp.mul_(1.0 - tau).add_(p, alpha=tau)
+
+
+# ------------------------------------------------------------------------------------------------
+# N agents' networks as one: stacked weights, one batched matmul per layer
+
+
+class BatchedLinear(nn.Module):
+    """``n`` independent linear layers applied at once: x (n, B, in) -> (n, B, out).
+
+    Member i is exactly ``nn.Linear(fan_in, fan_out)`` with weight ``weight[i].T`` and bias
+    ``bias[i, 0]``, initialised the way nn.Linear initialises (uniform in ±1/sqrt(fan_in))."""
+
+    def __init__(self, n: int, fan_in: int, fan_out: int):
+        super().__init__()
+        bound = 1.0 / fan_in**0.5 if fan_in else 0.0
+        self.weight = nn.Parameter(torch.empty(n, fan_in, fan_out).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(n, 1, fan_out).uniform_(-bound, bound))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+def batched_mlp(n: int, sizes: list[int], activation=nn.ReLU) -> nn.Sequential:
+    """``n`` MLPs of the same shape (see :func:`mlp`) evaluated as one: (n, B, sizes[0]) -> (n, B, sizes[-1])."""
+    layers: list[nn.Module] = []
+    for i in range(len(sizes) - 1):
+        layers.append(BatchedLinear(n, sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2:
+            layers.append(activation())
+    return nn.Sequential(*layers)
+
+
+def clip_grad_norm_per_member_(params, max_norm: float) -> torch.Tensor:
+    """``torch.nn.utils.clip_grad_norm_`` applied to each member (leading dim) of stacked
+    parameters on its own: the member's gradients are scaled by min(1, max_norm / (norm + 1e-6))."""
+    params = [p for p in params if p.grad is not None]
+    total = torch.stack([p.grad.pow(2).flatten(1).sum(1) for p in params]).sum(0).sqrt()  # (n,)
+    coef = (max_norm / (total + 1e-6)).clamp(max=1.0)
+    for p in params:
+        p.grad.mul_(coef.view(-1, *([1] * (p.grad.dim() - 1))))
+    return total
+
+
+def member_state(module: nn.Module, i: int) -> dict[str, torch.Tensor]:
+    """Member i of a batched module as the state dict of the matching plain one (nn.Linear layout)."""
+    out = {}
+    for name, value in module.state_dict().items():
+        key = name.rsplit(".", 1)
+        member = value[i]
+        if key[-1] == "weight":
+            member = member.T
+        elif key[-1] == "bias":
+            member = member[0]
+        out[name] = member.contiguous()
+    return out

@@ -1,17 +1,36 @@
-"""Parallel rollouts: worker processes, each with its own SUMO and PyBullet (libsumo allows one
-simulation per process), acting with a copy of the current policy. The learner stays in the main
-process. Workers stream their transitions after every option-level step, so a worker that dies
-loses only its unfinished options: it is restarted, its episode is reported as truncated, and
-training goes on. ``RayCollector`` runs the same workers as Ray actors (``pip install .[ray]``).
+"""Stage-2 rollouts in worker processes, stepping while the learner updates.
+
+Each worker has its own SUMO and PyBullet (libsumo allows one simulation per process) and a copy
+of the policy. The learner stays in the main process and consumes the episodes in a fixed order:
+episode e is run by worker (e - 1) mod N and dispatched as soon as episode e - N has been fully
+consumed, with the learner's weights at that moment. So N episodes are always in flight, the
+workers step while the learner learns from what they streamed, and one seed gives one run for a
+given N (the episodes' seeds are a function of their numbers, the dispatch points are fixed in the
+sequence of updates, and a worker seeds its action sampling from the episode's seed).
+
+Workers stream their records (transitions, the others' options, one "update" marker per
+option-level step) after every step, through a reader thread per worker into a queue, so a worker
+never waits on a full pipe and one that dies loses only its unfinished options. A worker that
+dies, or says nothing for ``timeout`` seconds (it hangs), is replaced; its episode is logged as
+truncated and failed, and training goes on. ``RayCollector`` runs the same scheme on Ray actors
+(``pip install .[ray]``), whole episodes at a time. ``ValidationWorker`` runs the greedy
+validations of checkpoint selection in a process of its own, so the learner never waits on them.
 """
 
 from __future__ import annotations
 
+import io
 import multiprocessing as mp
 import os
-from multiprocessing.connection import wait
+import queue
+import threading
+import time
 
 import numpy as np
+import torch
+
+from .config import VAL_SEED0, episode_seed
+from .rollout import FAILED_EPISODE, evaluate_policy, make_learner, option_env, run_episode
 
 
 class _Recorder:
@@ -49,25 +68,57 @@ class _Recorder:
         return out
 
 
-def _worker_main(conn, cfg, skills_path: str, worker_seed: int) -> None:
-    import torch
+def snapshot(learner) -> bytes:
+    """The learner's weights and counters as bytes. Tensors sent through a multiprocessing pipe
+    would share their storage with the sender (torch registers that reduction), so a worker would
+    read the weights as they change; bytes are a copy, taken now."""
+    buf = io.BytesIO()
+    torch.save(learner.state_dict(with_buffers=False), buf)
+    return buf.getvalue()
 
+
+def restore(learner, weights: bytes) -> None:
+    from .checkpoints import safe_load
+
+    learner.load_state_dict(safe_load(io.BytesIO(weights)))
+
+
+def apply_records(learner, records, losses: dict[str, list[float]]) -> None:
+    """Replay a worker's stores and update points on the main learner, in order."""
+    for rec in records:
+        if rec[0] == "update":
+            for k, v in learner.update().items():
+                losses.setdefault(k, []).append(v)
+        elif hasattr(learner, rec[0]):
+            getattr(learner, rec[0])(*rec[1:])
+
+
+def _seed_acting(learner, seed: int) -> None:
+    """A worker's action sampling, seeded by the episode (numpy for most learners, torch for the
+    Gumbel and categorical samplers)."""
+    learner.rng = np.random.default_rng([int(seed), 1])
+    torch.manual_seed(int(seed))
+
+
+def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
     torch.set_num_threads(1)
     from .sac import load_skills
-    from .trainer import make_learner, option_env, run_episode
 
-    env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=worker_seed, lidar_threads=1)
+    env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
     learner = make_learner(cfg, env)
     rec = _Recorder(learner)
-    steps = {"n": 0}
+    state = {"steps": 0, "task": {}}
     real_step = env.step
 
     def streaming_step(actions):
         out = real_step(actions)
-        steps["n"] += 1
-        if task.get("crash_after") is not None and steps["n"] >= task["crash_after"]:
+        state["steps"] += 1
+        task = state["task"]
+        if task.get("crash_after") is not None and state["steps"] >= task["crash_after"]:
             os._exit(13)  # fault injection for tests: die mid-episode
-        conn.send(("data", rec.flush(), None))
+        if task.get("hang_after") is not None and state["steps"] >= task["hang_after"]:
+            time.sleep(10**6)  # fault injection for tests: hang mid-episode
+        conn.send(("data", task["episode"], rec.flush(), None))
         return out
 
     env.step = streaming_step
@@ -76,108 +127,141 @@ def _worker_main(conn, cfg, skills_path: str, worker_seed: int) -> None:
             task = conn.recv()
             if task is None:
                 break
-            learner.load_state_dict(task["weights"])
-            steps["n"] = 0
-            episode, _ = run_episode(env, rec, task["seed"], explore=task["explore"], train=True)
-            conn.send(("episode", rec.flush(), episode))
-    except (EOFError, KeyboardInterrupt):
+            state["task"], state["steps"] = task, 0
+            restore(learner, task["weights"])
+            _seed_acting(learner, task["seed"])
+            episode, _ = run_episode(env, rec, task["seed"], explore=True, train=True)
+            conn.send(("episode", task["episode"], rec.flush(), episode))
+    except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass
     finally:
         env.close()
 
 
-class ParallelCollector:
-    """N rollout workers feeding one learner. ``next_episode(learner)`` applies the streamed data to
-    the learner's buffers, runs one learner update per option-level step collected (as the serial
-    loop does), and returns the next finished episode's stats and losses."""
+class _Worker:
+    """One worker process, its pipe, and a thread that moves its messages into a queue."""
 
-    def __init__(self, cfg, skills_path, n_workers: int, seed: int = 0):
-        self.cfg, self.skills_path, self.n = cfg, str(skills_path), int(n_workers)
-        self.ctx = mp.get_context("spawn")
-        self.rng = np.random.default_rng(seed)
-        self.procs: dict[int, tuple] = {}
-        self.restarts = 0
-        self.pending_crash: dict[int, int] = {}
-        for wid in range(self.n):
-            self._start(wid)
-        self.idle = set(self.procs)
-
-    def _start(self, wid: int) -> None:
-        parent, child = self.ctx.Pipe()
-        proc = self.ctx.Process(target=_worker_main, args=(child, self.cfg, self.skills_path, 7919 * (wid + 1) + self.restarts),
-                                daemon=True)
-        proc.start()
+    def __init__(self, ctx, target, args):
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=target, args=(child, *args), daemon=True)
+        self.proc.start()
         child.close()
-        self.procs[wid] = (proc, parent)
+        self.inbox: queue.Queue = queue.Queue()
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
 
-    def inject_crash(self, wid: int, after_steps: int) -> None:
-        """Test hook: worker ``wid`` dies after this many steps of its next episode."""
-        self.pending_crash[wid] = after_steps
-
-    def _dispatch(self, learner) -> None:
-        weights = learner.state_dict(with_buffers=False)
-        for wid in sorted(self.idle):
-            task = {"weights": weights, "seed": int(self.rng.integers(2**31 - 1)), "explore": True,
-                    "crash_after": self.pending_crash.pop(wid, None)}
-            self.procs[wid][1].send(task)
-        self.idle.clear()
-
-    @staticmethod
-    def _apply(learner, records, losses: dict[str, list[float]]) -> None:
-        """Replay a worker's stores and update points on the main learner, in order."""
-        for rec in records:
-            if rec[0] == "update":
-                for k, v in learner.update().items():
-                    losses.setdefault(k, []).append(v)
-            elif hasattr(learner, rec[0]):
-                getattr(learner, rec[0])(*rec[1:])
-
-    def next_episode(self, learner) -> tuple[dict, dict]:
-        self._dispatch(learner)
-        losses: dict[str, list[float]] = {}
+    def _read(self) -> None:
         while True:
-            conns = {self.procs[w][1]: w for w in self.procs}
-            for conn in wait(list(conns)):
-                wid = conns[conn]
-                try:
-                    kind, records, payload = conn.recv()
-                except (EOFError, ConnectionResetError, OSError):
-                    return self._restart(wid), {}
-                self._apply(learner, records, losses)
-                if kind == "episode":
-                    self.idle.add(wid)
-                    return payload, {k: float(np.mean(v)) for k, v in losses.items()}
+            try:
+                msg = self.conn.recv()
+            except (EOFError, OSError):
+                self.inbox.put(("dead", None, None, None))
+                return
+            self.inbox.put(msg)
 
-    def _restart(self, wid: int) -> dict:
-        proc, conn = self.procs.pop(wid)
-        proc.join(timeout=5)
-        conn.close()
+    def send(self, task) -> bool:
+        try:
+            self.conn.send(task)
+            return True
+        except (BrokenPipeError, OSError):
+            return False
+
+    def stop(self, wait: float = 10.0) -> None:
+        self.send(None)
+        self.proc.join(timeout=wait)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(timeout=5)
+        self.conn.close()
+
+
+class RolloutCollector:
+    """N rollout worker processes feeding one learner in a fixed order (see the module docstring).
+
+    ``start(learner, first)`` dispatches the first N episodes (or, resuming, the ``in_flight()``
+    ones saved with the checkpoint); ``next_episode(learner, e)`` applies episode e's records to
+    the learner (one update per option-level step, as the serial loop does) and returns its stats
+    and mean losses."""
+
+    def __init__(self, cfg, skills_path, n_workers: int, timeout: float | None = None):
+        self.cfg, self.skills_path, self.n = cfg, str(skills_path), int(n_workers)
+        self.timeout = float(timeout if timeout is not None else cfg.worker_timeout)
+        self.ctx = mp.get_context("spawn")
+        self.workers = [self._spawn(w) for w in range(self.n)]
+        self.restarts = 0
+        self.sent: dict[int, bytes] = {}  # in-flight episode -> the weights it was dispatched with
+        self.faults: dict[int, dict] = {}  # test hooks: episode -> {"crash_after" | "hang_after": steps}
+
+    def _spawn(self, wid: int) -> _Worker:
+        return _Worker(self.ctx, _rollout_main, (self.cfg, self.skills_path, wid))
+
+    def worker_of(self, episode: int) -> int:
+        return (episode - 1) % self.n
+
+    def start(self, learner, first: int, in_flight: list[tuple[int, bytes]] | None = None) -> None:
+        if in_flight:
+            for episode, weights in in_flight:
+                self._dispatch(episode, weights)
+        else:
+            weights = snapshot(learner)
+            for episode in range(first, first + self.n):
+                self._dispatch(episode, weights)
+
+    def _dispatch(self, episode: int, weights: bytes) -> None:
+        if episode > self.cfg.episodes:
+            return
+        task = {"episode": episode, "seed": episode_seed(self.cfg.seed, episode), "weights": weights,
+                **self.faults.pop(episode, {})}
+        self.sent[episode] = weights
+        self.workers[self.worker_of(episode)].send(task)
+
+    def in_flight(self) -> list[tuple[int, bytes]]:
+        """The dispatched, unconsumed episodes and their weights (what a resumed run dispatches again)."""
+        return sorted(self.sent.items())
+
+    def next_episode(self, learner, episode: int) -> tuple[dict, dict]:
+        w = self.worker_of(episode)
+        worker = self.workers[w]
+        losses: dict[str, list[float]] = {}
+        result = None
+        while result is None:
+            try:
+                kind, ep, records, payload = worker.inbox.get(timeout=self.timeout)
+            except queue.Empty:
+                kind, ep, records, payload = "hung", episode, None, None
+            if kind in ("dead", "hung"):
+                self._replace(w)
+                result = dict(FAILED_EPISODE)
+                break
+            if ep != episode:
+                raise RuntimeError(f"worker {w} sent episode {ep} while episode {episode} was expected")
+            apply_records(learner, records, losses)
+            if kind == "episode":
+                result = payload
+        self.sent.pop(episode, None)
+        self._dispatch(episode + self.n, snapshot(learner))
+        return result, {k: float(np.mean(v)) for k, v in losses.items()}
+
+    def _replace(self, w: int) -> None:
+        old = self.workers[w]
+        old.proc.kill()
+        old.proc.join(timeout=5)
+        old.conn.close()
         self.restarts += 1
-        self._start(wid)
-        self.idle.add(wid)
-        return {"reward": float("nan"), "collision": False, "success": False, "mean_speed": float("nan"), "length": 0,
-                "truncated": True, "worker_failed": True}
+        self.workers[w] = self._spawn(w)
 
     def close(self) -> None:
-        for _, conn in self.procs.values():
-            try:
-                conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-        for proc, conn in self.procs.values():
-            proc.join(timeout=10)
-            if proc.is_alive():
-                proc.kill()
-            conn.close()
-        self.procs.clear()
+        for worker in self.workers:
+            worker.stop()
+        self.workers = []
 
 
 class RayCollector:
-    """The same rollouts as Ray actors, for a cluster: ``address`` is "auto", a cluster address, or
-    None for a local Ray. Episodes are returned whole (a failed actor is recreated and its episode
-    reported as truncated)."""
+    """The same ordered rollouts as Ray actors, for a cluster: ``address`` is "auto", a cluster
+    address, or None for a local Ray. Episodes come back whole; a failed actor is recreated and its
+    episode logged as failed."""
 
-    def __init__(self, cfg, skills_path, n_workers: int, seed: int = 0, address: str | None = None, num_cpus: int | None = None):
+    def __init__(self, cfg, skills_path, n_workers: int, address: str | None = None, num_cpus: int | None = None):
         try:
             import ray
         except ImportError as exc:  # pragma: no cover - depends on the extra
@@ -185,50 +269,158 @@ class RayCollector:
         self.ray = ray
         if not ray.is_initialized():
             ray.init(address=address, num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
-        self.cfg, self.skills_path = cfg, str(skills_path)
-        self.rng = np.random.default_rng(seed)
+        self.cfg, self.skills_path, self.n = cfg, str(skills_path), int(n_workers)
         self.actor_cls = ray.remote(num_cpus=1)(_RayWorker)
-        self.actors = {w: self.actor_cls.remote(cfg, self.skills_path, 7919 * (w + 1)) for w in range(n_workers)}
-        self.futures: dict = {}
+        self.actors = [self.actor_cls.remote(cfg, self.skills_path, w) for w in range(self.n)]
+        self.futures: dict[int, object] = {}
+        self.sent: dict[int, bytes] = {}
 
-    def next_episode(self, learner) -> tuple[dict, dict]:
-        weights = learner.state_dict(with_buffers=False)
-        for w, actor in self.actors.items():
-            if w not in self.futures.values():
-                self.futures[actor.run.remote(weights, int(self.rng.integers(2**31 - 1)))] = w
-        done, _ = self.ray.wait(list(self.futures), num_returns=1)
-        w = self.futures.pop(done[0])
-        try:
-            records, episode = self.ray.get(done[0])
-        except self.ray.exceptions.RayError:
-            self.actors[w] = self.actor_cls.remote(self.cfg, self.skills_path, 7919 * (w + 1) + 1)
-            return {"reward": float("nan"), "collision": False, "success": False, "mean_speed": float("nan"),
-                    "length": 0, "truncated": True, "worker_failed": True}, {}
+    def start(self, learner, first: int, in_flight: list[tuple[int, bytes]] | None = None) -> None:
+        if in_flight:
+            for episode, weights in in_flight:
+                self._dispatch(episode, weights)
+        else:
+            weights = snapshot(learner)
+            for episode in range(first, first + self.n):
+                self._dispatch(episode, weights)
+
+    def _dispatch(self, episode: int, weights: bytes) -> None:
+        if episode > self.cfg.episodes:
+            return
+        actor = self.actors[(episode - 1) % self.n]
+        self.sent[episode] = weights
+        self.futures[episode] = actor.run.remote(weights, episode_seed(self.cfg.seed, episode))
+
+    def in_flight(self) -> list[tuple[int, bytes]]:
+        return sorted(self.sent.items())
+
+    def next_episode(self, learner, episode: int) -> tuple[dict, dict]:
+        future = self.futures.pop(episode)
         losses: dict[str, list[float]] = {}
-        ParallelCollector._apply(learner, records, losses)
-        return episode, {k: float(np.mean(v)) for k, v in losses.items()}
+        try:
+            records, result = self.ray.get(future, timeout=self.cfg.worker_timeout)
+            apply_records(learner, records, losses)
+        except (self.ray.exceptions.RayError, self.ray.exceptions.GetTimeoutError):
+            w = (episode - 1) % self.n
+            self.ray.kill(self.actors[w])
+            self.actors[w] = self.actor_cls.remote(self.cfg, self.skills_path, w)
+            result = dict(FAILED_EPISODE)
+        self.sent.pop(episode, None)
+        self._dispatch(episode + self.n, snapshot(learner))
+        return result, {k: float(np.mean(v)) for k, v in losses.items()}
 
     def close(self) -> None:
-        for a in self.actors.values():
+        for a in self.actors:
             self.ray.kill(a)
-        self.actors.clear()
+        self.actors = []
 
 
 class _RayWorker:
-    def __init__(self, cfg, skills_path, seed):
-        import torch
-
+    def __init__(self, cfg, skills_path, wid):
         torch.set_num_threads(1)
         from .sac import load_skills
-        from .trainer import make_learner, option_env
 
-        self.env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=seed, lidar_threads=1)
+        self.env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
         self.learner = make_learner(cfg, self.env)
         self.rec = _Recorder(self.learner)
 
-    def run(self, weights, seed):
-        from .trainer import run_episode
-
-        self.learner.load_state_dict(weights)
+    def run(self, weights: bytes, seed):
+        restore(self.learner, weights)
+        _seed_acting(self.learner, seed)
         episode, _ = run_episode(self.env, self.rec, seed, explore=True, train=True)
         return self.rec.flush(), episode
+
+
+# ------------------------------------------------------------------------------------------------
+# greedy validation, for checkpoint selection
+
+
+def _validation_main(conn, cfg, skills_path: str) -> None:
+    torch.set_num_threads(1)
+    from .sac import load_skills
+
+    env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=VAL_SEED0, lidar_threads=1)
+    learner = make_learner(cfg, env)
+    try:
+        while True:
+            task = conn.recv()
+            if task is None:
+                break
+            episode, weights = task
+            restore(learner, weights)
+            metrics, _ = evaluate_policy(env, learner, range(VAL_SEED0, VAL_SEED0 + cfg.val_episodes))
+            conn.send(("val", episode, metrics, None))
+    except (EOFError, KeyboardInterrupt, BrokenPipeError):
+        pass
+    finally:
+        env.close()
+
+
+class ValidationWorker:
+    """Greedy validations (``cfg.val_episodes`` fixed seeds) of weight snapshots, in a process of
+    its own: ``submit`` returns at once, ``poll`` gives the finished ones in order, ``drain`` waits
+    for all. A snapshot's result does not depend on when it is computed."""
+
+    def __init__(self, cfg, skills_path):
+        self.cfg, self.skills_path = cfg, str(skills_path)
+        self.ctx = mp.get_context("spawn")
+        self.worker = _Worker(self.ctx, _validation_main, (cfg, self.skills_path))
+        self.pending: dict[int, bytes] = {}  # episode -> weights, submitted and not yet back
+
+    def submit(self, episode: int, weights: bytes) -> None:
+        self.pending[episode] = weights
+        if not self.worker.send((episode, weights)):
+            self._restart()
+
+    def _restart(self) -> None:
+        self.worker.proc.kill()
+        self.worker = _Worker(self.ctx, _validation_main, (self.cfg, self.skills_path))
+        for episode, weights in sorted(self.pending.items()):
+            self.worker.send((episode, weights))
+
+    def _take(self, block: bool) -> list[tuple[int, dict, bytes]]:
+        out = []
+        while self.pending:
+            try:
+                kind, episode, metrics, _ = self.worker.inbox.get(block=block, timeout=self.cfg.worker_timeout if block else None)
+            except queue.Empty:
+                if not block:
+                    break
+                kind = "dead"
+            if kind == "dead":
+                self._restart()
+                continue
+            out.append((episode, metrics, self.pending.pop(episode)))
+        return out
+
+    def poll(self) -> list[tuple[int, dict, bytes]]:
+        """(episode, metrics, weights) of the validations finished so far."""
+        return self._take(block=False)
+
+    def drain(self) -> list[tuple[int, dict, bytes]]:
+        return self._take(block=True)
+
+    def close(self) -> None:
+        self.worker.stop()
+
+
+class InlineValidation:
+    """The same interface in this process: ``submit`` validates at once (the serial loop)."""
+
+    def __init__(self, env, learner, cfg):
+        self.env, self.learner, self.cfg = env, learner, cfg
+        self.pending: dict[int, bytes] = {}
+        self.done: list[tuple[int, dict, bytes]] = []
+
+    def submit(self, episode: int, weights: bytes) -> None:
+        metrics, _ = evaluate_policy(self.env, self.learner, range(VAL_SEED0, VAL_SEED0 + self.cfg.val_episodes))
+        self.done.append((episode, metrics, weights))
+
+    def poll(self) -> list[tuple[int, dict, bytes]]:
+        out, self.done = self.done, []
+        return out
+
+    drain = poll
+
+    def close(self) -> None:
+        self.env.close()

@@ -1,0 +1,127 @@
+"""What a run writes as it goes: ``metrics.csv`` (one row per episode of each stage),
+``validation.csv`` (one row per greedy validation), TensorBoard events, and ``curves.png``.
+
+Both CSV files are append-only and flushed per row; on ``--resume`` the rows written after the
+last checkpoint are dropped first (atomically), so a resumed run has no duplicated or missing rows.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+
+METRIC_FIELDS = ["stage", "episode", "reward", "collision", "success", "off_road", "mean_speed", "length", "time_s",
+                 "worker_failed", "critic_loss", "actor_loss", "opp_loss", "opp_acc", "policy_entropy", "epsilon", "value_loss",
+                 "bc_loss", "alpha", "mean_abs_deviation", "lane_change_success", "lane_change_fail"]
+VALIDATION_FIELDS = ["stage", "episode", "val_success", "val_collision", "val_off_road", "val_reward", "score", "best",
+                     "time_s"]
+
+
+class _Csv:
+    def __init__(self, path: Path, fields: list[str]):
+        self.path, self.fields = path, fields
+        new = not path.exists()
+        self.fh = open(path, "a", newline="")
+        self.writer = csv.DictWriter(self.fh, fieldnames=fields, extrasaction="ignore")
+        if new:
+            self.writer.writeheader()
+            self.fh.flush()
+
+    def row(self, row: dict) -> None:
+        self.writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+        self.fh.flush()
+
+
+class RunLog:
+    """metrics.csv, validation.csv and TensorBoard of one run directory."""
+
+    def __init__(self, run_dir: Path):
+        self.metrics = _Csv(run_dir / "metrics.csv", METRIC_FIELDS)
+        self.validation = _Csv(run_dir / "validation.csv", VALIDATION_FIELDS)
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.tb = SummaryWriter(str(run_dir / "tb"))
+
+    def row(self, row: dict) -> None:
+        """One episode."""
+        self.metrics.row(row)
+        self._tb(row, "")
+
+    def val_row(self, row: dict) -> None:
+        """One greedy validation."""
+        self.validation.row(row)
+        self._tb(row, "validation/")
+
+    def _tb(self, row: dict, prefix: str) -> None:
+        step = row.get("episode", 0)
+        for k, v in row.items():
+            if isinstance(v, (int, float, bool)) and not isinstance(v, str) and k != "episode":
+                self.tb.add_scalar(f"{prefix}{row.get('stage', 'train')}/{k}", float(v), step)
+
+    def close(self) -> None:
+        self.metrics.fh.close()
+        self.validation.fh.close()
+        self.tb.close()
+
+
+def truncate_rows(path: Path, keep) -> None:
+    """Keep only the rows for which ``keep(row)`` holds (rewritten atomically), e.g. the rows up
+    to the last checkpoint before a resume."""
+    if not path.exists():
+        return
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        fields = reader.fieldnames or []
+        rows = [r for r in reader if keep(r)]
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
+def read_rows(path: Path, stage: str | None = None) -> list[dict]:
+    if not Path(path).exists():
+        return []
+    with open(path, newline="") as fh:
+        return [r for r in csv.DictReader(fh) if stage is None or r["stage"] == stage]
+
+
+def plot_curves(run_dir) -> Path:
+    """curves.png: success, collision, reward and opponent-model accuracy over stage-2 episodes
+    (rolling mean of 25), with the greedy validations on the success panel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    rows = read_rows(run_dir / "metrics.csv", "option")
+    val = [(int(r["episode"]), float(r["val_success"])) for r in read_rows(run_dir / "validation.csv", "option")]
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.2))
+    if rows:
+        ep = np.array([int(r["episode"]) for r in rows])
+        for ax, key, label in zip(axes, ["success", "collision", "reward", "opp_acc"],
+                                  ["merge success", "collision", "episode reward", "opponent-model accuracy"], strict=True):
+            if key in ("success", "collision"):
+                vals = np.array([1.0 if r[key] in ("True", "1", "1.0") else 0.0 for r in rows])
+            else:
+                vals = np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows], dtype=float)
+            w = min(25, len(vals))
+            smooth = np.convolve(np.nan_to_num(vals), np.ones(w) / w, mode="valid")
+            ax.plot(ep, vals, ".", alpha=0.2, color="gray")
+            ax.plot(ep[w - 1:], smooth)
+            ax.set_title(label)
+            ax.set_xlabel("episode")
+            if key == "success" and val:
+                ax.plot(*zip(*sorted(val), strict=True), "o-", label="validation (greedy)")
+                ax.legend(fontsize=7)
+    fig.tight_layout()
+    out = run_dir / "curves.png"
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
