@@ -260,11 +260,55 @@ class _Scene:
         self.points = np.concatenate(points)
 
 
+def paint_polygons(images: np.ndarray, polys: list, colours: list, cams: list) -> None:
+    """Paint convex polygons into ``images`` (n, H, W, 3), TinyRenderer's coverage rule: a pixel is
+    painted when its sample point (its integer (col, row)) lies inside the polygon, boundary
+    included (TinyRenderer keeps barycentric coordinates >= 0). OpenCV's fillConvexPoly also paints
+    the pixels its edges cross, which made small objects a quarter larger at 32x32.
+
+    ``polys[j]`` (k_j, 2) of (col, row) goes on image ``cams[j]``; within one image a later polygon
+    covers an earlier one (painter's order). All polygons are rasterised at once: per polygon and
+    row, each edge bounds the columns inside from one side; the spans between the bounds are then
+    painted in order (a python loop over spans, cheaper than a per-pixel pass at these sizes)."""
+    lens = np.array([len(p) for p in polys], int)
+    if not len(lens) or lens.max() < 3:
+        return
+    h, w = images.shape[1:3]
+    pts = np.zeros((len(polys), lens.max(), 2))
+    for t, p in enumerate(polys):  # pad by repeating the last vertex: a zero edge bounds nothing
+        if len(p):
+            pts[t, : len(p)], pts[t, len(p):] = p, p[-1]
+    nxt = np.roll(pts, -1, axis=1)
+    area = np.sum(pts[..., 0] * nxt[..., 1] - nxt[..., 0] * pts[..., 1], axis=1)
+    keep = np.flatnonzero((np.abs(area) > 1e-9) & (lens >= 3))  # an edge-on face covers nothing
+    if not len(keep):
+        return
+    pts, nxt = pts[keep], nxt[keep]
+    sign = np.where(area[keep] > 0, 1.0, -1.0)[:, None]
+    e = nxt - pts  # (T, V, 2) edges
+    # inside: sign (ex (y - py) - ey (x - px)) >= 0  <=>  a x >= c, with a = -sign ey, c = a px + sign ex (py - y)
+    a = (-sign * e[..., 1])[:, :, None]  # (T, V, 1)
+    y = np.arange(h, dtype=np.float64)[None, None, :]
+    c = a * pts[..., 0:1] + (sign * e[..., 0])[:, :, None] * (pts[..., 1:2] - y) - 1e-9  # (T, V, H)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = c / a
+    lo = np.ceil(np.where(a > 1e-12, bound, -np.inf).max(1) - 1e-9)  # (T, H) first column inside
+    hi = np.floor(np.where(a < -1e-12, bound, np.inf).min(1) + 1e-9)  # last column inside
+    flat = (np.abs(a) <= 1e-12) & (c > 0)  # an edge along the row that leaves this row outside
+    hi[flat.any(1)] = -1
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, w - 1)
+    rows_of, rows = np.nonzero(lo <= hi)  # every nonempty span, in painter's order
+    start, stop = lo[rows_of, rows].astype(int).tolist(), (hi[rows_of, rows] + 1).astype(int).tolist()
+    which = keep[rows_of].tolist()
+    for j, r, c0, c1 in zip(which, rows.tolist(), start, stop, strict=True):
+        images[cams[j], r, c0:c1] = colours[j]
+
+
 class RasterCamera:
     """First-person RGB images of the Bullet scene, TinyRenderer's look at a fraction of its cost.
 
     ``render_many`` draws every camera of a control step in one call: the ground of all of them
-    in one vectorised pass, then each camera's bodies as polygons (cv2.fillConvexPoly), from one
+    in one vectorised pass, then each camera's bodies as polygons (:func:`paint_polygons`), from one
     snapshot of the bodies' world geometry shared by all cameras.
 
     The ground is exact per pixel: the camera rolls and pitches with nothing (it is placed from the
@@ -280,9 +324,9 @@ class RasterCamera:
         fx = fy / (c.width / c.height)
         self._fx, self._fy, self._cp, self._sp = fx, fy, cp, sp
         self._view_x, self._view_y = 1.05 / fx, 1.05 / fy  # half-width of the view per metre of depth, with a margin
-        # screen x = W/2 (fx x/d + 1), y = H/2 (fy y/d + 1) (y up); image row = H - 1 - y; in 1/16 pixels
-        self._pix_scale = 16 * np.array([c.width / 2 * fx, -c.height / 2 * fy])
-        self._pix_offset = 16 * np.array([c.width / 2, c.height - 1 - c.height / 2])
+        # screen x = W/2 (fx x/d + 1), y = H/2 (fy y/d + 1) (y up); image row = H - 1 - y
+        self._pix_scale = np.array([c.width / 2 * fx, -c.height / 2 * fy])
+        self._pix_offset = np.array([c.width / 2, c.height - 1 - c.height / 2])
         # TinyRenderer samples at integer screen points (x right, y up); image row 0 is the top.
         a = (2.0 * np.arange(c.width) / c.width - 1.0) / fx  # ray component along the camera's right
         b = (2.0 * (c.height - 1 - np.arange(c.height)) / c.height - 1.0) / fy  # ... along its up
@@ -347,8 +391,8 @@ class RasterCamera:
 
     # -- bodies ---------------------------------------------------------------------------------------
     def _project(self, cam: np.ndarray) -> np.ndarray:
-        """Camera coordinates (right, up, depth > 0) -> image (col, row) in 1/16 pixels."""
-        return np.rint(cam[..., :2] / cam[..., 2:3] * self._pix_scale + self._pix_offset).astype(np.int32)
+        """Camera coordinates (right, up, depth > 0) -> image (col, row), in pixels."""
+        return cam[..., :2] / cam[..., 2:3] * self._pix_scale + self._pix_offset
 
     def _clip_near(self, poly: np.ndarray) -> np.ndarray:
         """Sutherland-Hodgman against the near plane (depth > near) in camera coordinates."""
@@ -387,9 +431,10 @@ class RasterCamera:
         if nb:  # backface culling, as TinyRenderer: a face is drawn when the eye is on its outer side
             facing = (np.einsum("bfj,bfj->bf", scene.face_anchor, scene.normals)[None]
                       < np.einsum("kj,bfj->kbf", eye, scene.normals)).tolist()
+        polys, colours, cams = [], [], []
         for k in range(len(bases)):
             items = np.nonzero(seen[k])[0]
-            img, pk, face = images[k], pix[k], facing[k] if nb else None
+            pk, face = pix[k], facing[k] if nb else None
             for i in items[np.argsort(-z[k, items], kind="stable")].tolist():
                 if i < nb:
                     corners = slice(8 * i, 8 * i + 8)
@@ -397,15 +442,22 @@ class RasterCamera:
                         box = pk[corners]
                         for f in range(6):
                             if face[i][f]:
-                                cv2.fillConvexPoly(img, box[_BOX_FACES[f]], scene.colours[i][f], cv2.LINE_8, shift=4)
+                                polys.append(box[_BOX_FACES[f]])
+                                colours.append(scene.colours[i][f])
+                                cams.append(k)
                     else:
                         box = cam[k, corners]
                         for f in range(6):
                             if face[i][f]:
                                 clipped = self._clip_near(box[_BOX_FACES[f]])
                                 if len(clipped) >= 3:
-                                    cv2.fillConvexPoly(img, self._project(clipped), scene.colours[i][f], cv2.LINE_8, shift=4)
+                                    polys.append(self._project(clipped))
+                                    colours.append(scene.colours[i][f])
+                                    cams.append(k)
                 else:
                     a, b = lay.hull_slices[i - nb]
                     if front_all[k] or front[k, a:b].all():  # else a wheel or caster against the lens, hidden by its chassis
-                        cv2.fillConvexPoly(img, cv2.convexHull(pk[a:b]), lay.hull_colour[i - nb], cv2.LINE_8, shift=4)
+                        polys.append(cv2.convexHull(pk[a:b].astype(np.float32))[:, 0].astype(np.float64))
+                        colours.append(lay.hull_colour[i - nb])
+                        cams.append(k)
+        paint_polygons(images, polys, colours, cams)

@@ -174,3 +174,72 @@ def test_masked_lidar_reads_exactly_what_casting_every_ray_reads():
         np.testing.assert_array_equal(np.stack([masked[a] for a in ids]), every)
     env.close()
     assert hits > 100  # the robots saw each other and the blocker
+
+
+# -- the raster camera's coverage rule ----------------------------------------------------------------
+
+
+def _inside_convex(poly, x, y):
+    """Reference: the sample point (x, y) is inside the convex polygon or on its boundary."""
+    e = np.roll(poly, -1, axis=0) - poly
+    cross = e[:, 0] * (y - poly[:, 1]) - e[:, 1] * (x - poly[:, 0])
+    return bool((cross >= -1e-9).all() or (cross <= 1e-9).all())
+
+
+def test_paint_polygons_paints_the_sample_points_inside_in_painters_order():
+    import cv2
+
+    from hero_sumo.sensors import paint_polygons
+
+    rng = np.random.default_rng(0)
+    painted = 0
+    for _ in range(40):
+        polys, colours, cams = [], [], []
+        for k in range(2):
+            for _ in range(int(rng.integers(0, 6))):
+                pts = rng.uniform(-6, 22, size=(int(rng.integers(3, 8)), 2))
+                if rng.random() < 0.3:
+                    pts = np.round(pts)  # vertices and edges right on sample points
+                hull = cv2.convexHull(pts.astype(np.float32))[:, 0].astype(np.float64)
+                polys.append(hull if rng.random() < 0.5 else hull[::-1])  # either winding
+                colours.append(tuple(int(v) for v in rng.integers(0, 255, 3)))
+                cams.append(k)
+        images = np.full((2, 16, 16, 3), 255, np.uint8)
+        paint_polygons(images, polys, colours, cams)
+        expected = np.full_like(images, 255)
+        for poly, colour, k in zip(polys, colours, cams, strict=True):
+            area = np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
+            if abs(area) <= 1e-9:
+                continue
+            for r in range(16):
+                for c in range(16):
+                    if _inside_convex(poly, c, r):
+                        expected[k, r, c] = colour
+        np.testing.assert_array_equal(images, expected)
+        painted += int((expected != 255).any(-1).sum())
+    assert painted > 1000
+
+
+def test_raster_camera_draws_objects_the_size_tinyrenderer_does():
+    """At 32x32 a robot ahead is a few dozen pixels: painting the pixels an edge crosses (OpenCV's
+    rule) made them a quarter larger than TinyRenderer's, and skills trained on one misread the other."""
+    import hero_sumo
+    from hero_sumo.sensors import Camera, CameraConfig, RasterCamera
+
+    env = hero_sumo.parallel_env(MERGE, level="skill", seed=3, camera_size=32)
+    env.reset(seed=3)
+    cs = env.unwrapped.cosim
+    cfg = CameraConfig(width=32, height=32)
+    tiny, raster = Camera(cs.world.client, cfg), RasterCamera(cs.world.ground_view, cfg)
+    counts = np.zeros(2)
+    for step in range(30):
+        _drive(env, 4, seed=step)
+        ids = list(env.agents)
+        poses = [cs._bullet_poses[a] for a in ids]
+        ground = raster.render_many(poses).astype(int)
+        ref = np.stack([tiny.render(p) for p in poses]).astype(int)
+        ours = raster.render_many(poses, cs.world.visual_snapshot(), [cs.world.robots[a].body for a in ids]).astype(int)
+        counts += [(np.abs(ref - ground).max(-1) > 30).sum(), (np.abs(ours - ground).max(-1) > 30).sum()]
+    env.close()
+    assert counts[0] > 500
+    assert counts[1] / counts[0] == pytest.approx(1.0, abs=0.03)
