@@ -6,8 +6,9 @@ intrinsic reward of the agent's option. When an agent's option ends a new one is
 
 ``level="option"``: one step runs the low-level skills until at least one agent's option ends
 (asynchronous termination). Action: Discrete(4) options, read only from agents whose
-``infos[a]["needs_decision"]`` is True; observation: lidar, speed, lane one-hot, the others' last
-options; reward: the team reward r_h summed over the elapsed control steps.
+``infos[a]["needs_decision"]`` is True; observation: the paper's s_h, lidar, speed and lane
+one-hot (``observe_others=True`` adds the others' last options, a variant); reward: the team
+reward r_h summed over the elapsed control steps (each step's in ``infos[a]["step_rewards"]``).
 
 Both levels: an episode terminates on a collision, on leaving the road, or when the task
 succeeds; it is truncated at the time limit. Agent names are the SUMO ids of the learners.
@@ -38,7 +39,7 @@ from .rewards import (
     team_reward,
     team_reward_terms,
 )
-from .scenario import load_scenario
+from .scenario import MIN_CENTRE_S, load_scenario
 from .sensors import CameraConfig, LidarConfig
 
 LEVELS = ("skill", "option")
@@ -53,6 +54,7 @@ class EnvConfig:
     lane_change_max: float = 10.0  # s after which an unfinished lane change fails
     initial_speed: float = 0.08  # m/s, the same for every learner (as in the paper)
     start_jitter: float = 0.15  # m: learners start uniformly this far around their departPos
+    shuffle_starts: bool = False  # deal the learners the start slots in a seeded random order (varied roles)
     lateral_jitter: float = 0.0  # m: ... and this far off the lane centre
     yaw_jitter: float = 0.0  # rad: ... turned up to this much from the lane direction
     keep_lane_literal: bool = False  # the paper's keep lane: hold v and ω of the last step
@@ -64,9 +66,11 @@ class EnvConfig:
     lidar_rays: int = 360
     lidar_range: float = 1.5
     lidar_threads: int = 0
+    observe_others: bool = False  # option level: add the others' last options to s_h (a variant; not the paper's)
     alpha: float = 0.5
     beta: float = 0.5
     collision_penalty: float = 20.0
+    off_road_penalty: float = 20.0
     goal_reward: float = 20.0
     lane_change_reward: float = 20.0
     travel_per_m: float = 10.0
@@ -78,7 +82,8 @@ class EnvConfig:
 
     @property
     def reward(self) -> RewardConfig:
-        return RewardConfig(self.alpha, self.beta, self.collision_penalty, self.goal_reward, self.lane_change_reward, self.travel_per_m)
+        return RewardConfig(self.alpha, self.beta, self.collision_penalty, self.off_road_penalty, self.goal_reward,
+                            self.lane_change_reward, self.travel_per_m)
 
 
 def make_config(**kwargs) -> EnvConfig:
@@ -157,10 +162,10 @@ class HeroParallelEnv(ParallelEnv):
             if "lidar" in self.cfg.skill_sensors:
                 sp["lidar"] = spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32)
             return spaces.Dict(sp)
-        return spaces.Dict({
-            "lidar": spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32), "speed": speed, "lane": lane,
-            "others": spaces.Box(0.0, 1.0, ((len(self.possible_agents) - 1) * N_OPTIONS,), np.float32),
-        })  # fmt: skip
+        sp = {"lidar": spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32), "speed": speed, "lane": lane}
+        if self.cfg.observe_others:
+            sp["others"] = spaces.Box(0.0, 1.0, ((len(self.possible_agents) - 1) * N_OPTIONS,), np.float32)
+        return spaces.Dict(sp)
 
     @functools.cache  # noqa: B019
     def action_space(self, agent: str):
@@ -225,6 +230,7 @@ class HeroParallelEnv(ParallelEnv):
                     raise KeyError(f"agent {a!r} must choose an option this step (infos[{a!r}]['needs_decision'] is True)")
                 self.option_states[a] = self._begin(a, Option(int(actions[a])))
         total = {a: 0.0 for a in self.agents}
+        per_step = {a: [] for a in self.agents}  # r_h of every elapsed control step (for SMDP discounting)
         terms_sum = {a: {} for a in self.agents}
         k = 0
         while True:
@@ -235,6 +241,7 @@ class HeroParallelEnv(ParallelEnv):
             k += 1
             for a in self.agents:
                 total[a] += r_h[a]
+                per_step[a].append(r_h[a])
                 for name, v in terms[a]["team"].items():
                     terms_sum[a][name] = terms_sum[a].get(name, 0.0) + v
             if terminated or truncated or any(self.option_states[a].ended for a in self.agents):
@@ -245,6 +252,8 @@ class HeroParallelEnv(ParallelEnv):
         deciding = [a for a in ids if self._decide[a]] if not (terminated or truncated) else list(ids)
         obs = self._observe(deciding)
         infos = {a: self._info(a, k, terms_sum[a]) for a in ids}
+        for a in ids:
+            infos[a]["step_rewards"] = per_step[a]
         return self._finish(obs, total, infos, terminated, truncated)
 
     def _step_skill(self, actions):
@@ -296,7 +305,7 @@ class HeroParallelEnv(ParallelEnv):
             heading = me.lane_heading if math.isfinite(me.lane_heading) else me.yaw
             progress = (me.x - before[a][0]) * math.cos(heading) + (me.y - before[a][1]) * math.sin(heading)
             o = opt.update(self.option_states[a], me.lane_index, me.lane_offset, opt.heading_error(me.yaw, me.lane_heading), self.option_cfg)
-            team = team_reward_terms(progress, collided, succeeded, self.dt, rc)
+            team = team_reward_terms(progress, collided, succeeded, self.dt, rc, off_road=off_road)
             skill = intrinsic_reward_terms(o.option, o.outcome, progress, me.lane_offset, me.lane_width, self.dt, rc)
             r_h[a], r_l[a] = team_reward(team, rc), intrinsic_reward(o.option, skill, rc)
             terms[a] = {"team": team, "skill": skill}
@@ -354,21 +363,27 @@ class HeroParallelEnv(ParallelEnv):
         return [n.id for d in (+1, -1) if (n := self.geometry.neighbour(lane_id, d)) is not None]
 
     def _sample_starts(self):
-        """Learner start poses: uniform around each departPos, never overlapping anyone."""
+        """Learner start poses: uniform around each start slot's departPos, never overlapping anyone.
+        With ``shuffle_starts`` the learners are dealt the scenario's start slots in a seeded
+        random order, so which robot is the merger changes from episode to episode."""
         geo, cfg = self.geometry, self.cfg
         placed = []  # (lane_id, s, length)
         for veh in self.cosim.traffic.values():
             lp = geo.locate(veh.x, veh.y)
             if lp:
                 placed.append((lp.lane_id, lp.s, veh.length))
+        specs = self.scenario.learners
+        slots = [specs[i] for i in self.rng.permutation(len(specs))] if cfg.shuffle_starts else specs
+        self.start_slots = {spec.id: slot.id for spec, slot in zip(specs, slots, strict=True)}
         starts = {}
-        for spec in self.scenario.learners:
-            lane = geo.edges[spec.route_edges[0]][spec.depart_lane]
+        for spec, slot in zip(specs, slots, strict=True):
+            lane = geo.edges[slot.route_edges[0]][slot.depart_lane]
             L = spec.vtype.length
-            nominal = spec.depart_pos - L / 2
+            nominal = max(slot.depart_pos - L / 2, MIN_CENTRE_S)  # SUMO's departPos is the front bumper
+            low = min(L / 2, nominal)  # a learner declared partly before the lane's start may stay so
             s = nominal
             for _ in range(50):
-                s = float(np.clip(nominal + self.rng.uniform(-cfg.start_jitter, cfg.start_jitter), L / 2, lane.length - L / 2))
+                s = float(np.clip(nominal + self.rng.uniform(-cfg.start_jitter, cfg.start_jitter), low, lane.length - L / 2))
                 if all(ln != lane.id or abs(s - ps) >= (L + pl) / 2 + 0.05 for ln, ps, pl in placed):
                     break
             else:
@@ -447,10 +462,11 @@ class HeroParallelEnv(ParallelEnv):
         obs = {}
         for a in self.agents:
             lidar = scans[a] if a in scans else self._obs_cache[a]["lidar"]
-            others = [self._option_onehot(b) for b in self.possible_agents if b != a]
             obs[a] = {"lidar": lidar, "speed": np.array([np.clip(learners[a].speed, -1, 1)], np.float32),
-                      "lane": self._lane_onehot(learners[a]),
-                      "others": np.concatenate(others) if others else np.zeros(0, np.float32)}
+                      "lane": self._lane_onehot(learners[a])}
+            if self.cfg.observe_others:
+                others = [self._option_onehot(b) for b in self.possible_agents if b != a]
+                obs[a]["others"] = np.concatenate(others) if others else np.zeros(0, np.float32)
         self._obs_cache.update(obs)
         return obs
 

@@ -7,6 +7,11 @@ Low level, the intrinsic reward of the running option (paper §IV-C):
 
 r_goal (a bonus when the whole task succeeds) is not in the paper: here success ends the episode
 (DESIGN §5), and without it reaching the goal would cut the travel reward short.
+
+Leaving the road ends the episode and costs what a collision costs (r_off = -20, beside r_col): the
+paper's robots run on a track with no way off it; without the penalty, driving off the road was a
+way out of the episode that costs nothing, and learners found it (HERO left the road in 27% of its
+evaluation episodes). Metrics report it on its own (off-road rate), never inside the collision rate.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ class RewardConfig:
     alpha: float = 0.5  # weight of collision (and goal) against travel in r_h
     beta: float = 0.5  # weight of lane deviation against travel in r_l
     collision_penalty: float = 20.0  # the paper's -20
+    off_road_penalty: float = 20.0  # not in the paper (its track has no way off): as a collision
     goal_reward: float = 20.0
     lane_change_reward: float = 20.0  # the paper's ±20
     travel_per_m: float = 10.0  # r_travel per metre of progress along the lane (0.2 per step at 0.1 m/s)
@@ -34,16 +40,18 @@ def travel(progress: float, dt: float, cfg: RewardConfig) -> float:
     return progress * cfg.travel_per_m
 
 
-def team_reward_terms(progress: float, collided: bool, succeeded: bool, dt: float, cfg: RewardConfig) -> dict[str, float]:
+def team_reward_terms(progress: float, collided: bool, succeeded: bool, dt: float, cfg: RewardConfig,
+                      off_road: bool = False) -> dict[str, float]:
     return {
         "collision": -cfg.collision_penalty if collided else 0.0,
+        "off_road": -cfg.off_road_penalty if off_road and not collided else 0.0,
         "goal": cfg.goal_reward if succeeded else 0.0,
         "travel": travel(progress, dt, cfg),
     }
 
 
 def team_reward(terms: dict[str, float], cfg: RewardConfig) -> float:
-    return cfg.alpha * (terms["collision"] + terms["goal"]) + (1 - cfg.alpha) * terms["travel"]
+    return cfg.alpha * (terms["collision"] + terms.get("off_road", 0.0) + terms["goal"]) + (1 - cfg.alpha) * terms["travel"]
 
 
 def intrinsic_reward_terms(option: Option, outcome: str | None, progress: float, lane_offset: float,

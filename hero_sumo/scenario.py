@@ -14,6 +14,7 @@ import math
 import os
 import subprocess
 import tempfile
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,13 @@ MAX_ROBOT_LENGTH = 1.0  # metres; a learner longer than this is almost surely SU
 
 # SUMO's defaults for vType attributes we read (passenger class).
 _VTYPE_DEFAULTS = {"length": 5.0, "width": 1.8, "maxSpeed": 55.55, "minGap": 2.5, "height": 1.5}
+
+
+MIN_CENTRE_S = 0.005  # m: a learner's centre is at least this far along its first lane (on the road)
+
+
+class ScenarioWarning(UserWarning):
+    """A scenario SUMO accepts but that may not do what its author meant."""
 
 
 class ScenarioError(ValueError):
@@ -319,7 +327,34 @@ class Scenario:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Scenario:
-        return _load(Path(path))
+        """A .sumocfg by path, or one of the shipped scenarios by name ("merge", see
+        :func:`shipped_scenarios`)."""
+        return _load(resolve_scenario(path))
+
+
+def scenarios_dir() -> Path:
+    """The example scenarios: in an installed package they ship inside it (hero_sumo/scenarios,
+    with their networks in hero_sumo/networks), in a source checkout they are the repository's."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "scenarios", here.parent / "scenarios"):
+        if candidate.is_dir() and any(candidate.glob("*.sumocfg")):
+            return candidate
+    return here / "scenarios"
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """name -> path of every example scenario (``merge``: the paper's, ...)."""
+    return {p.stem: p for p in sorted(scenarios_dir().glob("*.sumocfg"))}
+
+
+def resolve_scenario(path: str | os.PathLike) -> Path:
+    """A path as given when it exists; else a bare name (``merge`` or ``merge.sumocfg``) of a shipped
+    scenario; else the path (loading it then says it is missing)."""
+    p = Path(path).expanduser()
+    if p.exists() or len(p.parts) != 1:
+        return p
+    name = p.name[: -len(".sumocfg")] if p.name.endswith(".sumocfg") else p.name
+    return shipped_scenarios().get(name, p)
 
 
 def load_scenario(path: str | os.PathLike | Scenario) -> Scenario:
@@ -333,7 +368,10 @@ def load_scenario(path: str | os.PathLike | Scenario) -> Scenario:
 
 def _parse(path: Path, what: str) -> ET.Element:
     if not path.exists():
-        raise ScenarioError(path, f"{what} not found; check the path (relative paths resolve from the .sumocfg's folder)")
+        hint = "relative paths resolve from the .sumocfg's folder"
+        if what == "SUMO configuration":
+            hint = f"or name a shipped scenario: {', '.join(shipped_scenarios()) or 'none found'}"
+        raise ScenarioError(path, f"{what} not found; check the path ({hint})")
     if not path.is_file():
         raise ScenarioError(path, f"{what} is not a file")
     try:
@@ -351,7 +389,10 @@ def _file_list(value: str) -> list[str]:
 def _load(path: Path) -> Scenario:
     path = path.expanduser()
     if path.suffix not in (".sumocfg", ".xml", ".cfg"):
-        raise ScenarioError(path, "expected a SUMO configuration file (.sumocfg)")
+        hint = ""
+        if not path.exists():
+            hint = f", or name a shipped scenario: {', '.join(shipped_scenarios()) or 'none found'}"
+        raise ScenarioError(path, f"expected a SUMO configuration file (.sumocfg){hint}")
     root = _parse(path, "SUMO configuration")
     if root.tag not in ("configuration", "sumoConfiguration"):
         raise ScenarioError(path, f"root element is <{root.tag}>, expected <configuration> (is this a .sumocfg?)")
@@ -542,7 +583,17 @@ def _read_learner(el, f: Path, vt: VType, routes, geometry: LaneGeometry, begin:
         raise ScenarioError(f, f"learner '{vid}': departPos must be metres for learners, got '{raw_pos}'") from None
     lane_len = lanes[lane].length
     if pos < 0:
-        pos += lane_len
-    if not vt.length <= pos <= lane_len + 1e-9:
-        raise ScenarioError(f, f"learner '{vid}': departPos {raw_pos} is outside lane '{lanes[lane].id}' ({vt.length:g}..{lane_len:g} m)")
+        pos += lane_len  # as SUMO: a negative departPos counts from the lane's end
+    if not 0.0 <= pos <= lane_len + 1e-9:
+        raise ScenarioError(f, f"learner '{vid}': departPos {raw_pos} is outside lane '{lanes[lane].id}' (0..{lane_len:g} m)")
+    if pos < vt.length:  # valid in SUMO: it departs with its back before the lane's start
+        warnings.warn(f"{f}: learner '{vid}' departs at {pos:g} m, less than its length {vt.length:g} m: its back starts "
+                      f"off the road before lane '{lanes[lane].id}' (its centre is placed at "
+                      f"{max(pos - vt.length / 2, MIN_CENTRE_S):g} m)", ScenarioWarning, stacklevel=4)
     return LearnerSpec(vid, vt, edges, lane, pos, str(f))
+
+
+if __name__ == "__main__":  # python -m hero_sumo.scenario check SCENARIO [--preview out.png]
+    from hero_sumo.scenario_check import main
+
+    raise SystemExit(main())

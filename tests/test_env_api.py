@@ -36,22 +36,34 @@ def test_parallel_seed_test_with_two_envs_in_one_process():
 
 
 def test_spaces_and_infos_follow_the_contract():
+    """The option-level observation is the paper's s_h: lidar, speed and lane, nothing else."""
     env = hero_sumo.parallel_env(MERGE, level="option", seed=1, time_limit=6.0)
     obs, infos = env.reset(seed=1)
     assert env.agents == ["learner_0", "learner_1", "learner_2"]
     assert env.observation_space("learner_0") is env.observation_space("learner_0")
     for a in env.agents:
         assert env.observation_space(a).contains(obs[a])
-        assert obs[a]["lidar"].shape == (360,) and obs[a]["lane"].shape == (2,) and obs[a]["others"].shape == (8,)
+        assert set(obs[a]) == {"lidar", "speed", "lane"}
+        assert obs[a]["lidar"].shape == (360,) and obs[a]["lane"].shape == (2,) and obs[a]["speed"].shape == (1,)
         assert INFO_KEYS <= set(infos[a]) and infos[a]["needs_decision"]
     assert obs["learner_0"]["lane"].tolist() == [1.0, 0.0] and obs["learner_1"]["lane"].tolist() == [0.0, 1.0]
     assert env.action_space("learner_0").n == 4
     while env.agents:
         obs, rew, term, trunc, infos = env.step({a: 0 for a in env.agents})
-        # the others' last options are visible: everyone keeps lane
-        assert all(obs[a]["others"].reshape(2, 4)[:, 0].tolist() == [1.0, 1.0] for a in obs)
     ep = infos["learner_0"]["episode"]
     assert EPISODE_KEYS <= set(ep) and ep["length"] == 30 and 0.07 < ep["mean_speed"] < 0.1
+    env.close()
+
+
+def test_the_others_options_are_an_opt_in_variant():
+    env = hero_sumo.parallel_env(MERGE, level="option", seed=1, time_limit=6.0, observe_others=True)
+    obs, _ = env.reset(seed=1)
+    assert all(obs[a]["others"].shape == (8,) and env.observation_space(a).contains(obs[a]) for a in obs)
+    assert all(obs[a]["others"].sum() == 0 for a in obs)  # nobody has chosen yet
+    obs, *_ = env.step({"learner_0": 1, "learner_1": 0, "learner_2": 0})
+    # learner_0 sees its two partners keeping lane; learner_1 sees learner_0's left change first
+    assert obs["learner_0"]["others"].reshape(2, 4).argmax(1).tolist() == [0, 0]
+    assert obs["learner_1"]["others"].reshape(2, 4)[0].tolist() == [0.0, 1.0, 0.0, 0.0]
     env.close()
 
 
