@@ -2,7 +2,9 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
+torch.set_num_threads(1)  # small networks on 2 shared cores: more threads only contend (as in rollout workers)
 sys.path.insert(0, str(Path(__file__).parent))
 ROOT = Path(__file__).resolve().parents[1]
 MERGE = ROOT / "scenarios" / "merge.sumocfg"

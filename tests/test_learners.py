@@ -124,7 +124,7 @@ def test_opponent_model_fits_a_scripted_opponent():
         for agent in "abc":  # updates start once every agent holds transitions
             hero.store_opponents(agent, o, scripted(o))
             hero.store(agent, {"obs": o, "option": 0, "others": np.zeros(8, np.float32), "ret": 0.0,
-                               "next_obs": o, "k": 1, "done": 0.0})
+                               "next_obs": o, "k": 1, "done": 0.0, "next_joint": np.full(3, -1)})
     for _ in range(300):
         stats = hero.update()
     test = rng.normal(size=(500, 12)).astype(np.float32)
@@ -321,7 +321,8 @@ def test_maac_target_keeps_rewards_unscaled_and_weighs_entropy_by_one_over_rewar
     for agent, done in (("a", 0.0), ("b", 1.0)):
         for _ in range(4):
             m.buffer.add(agent, all_obs=np.zeros(6, np.float32), joint=np.array([0, 1]), option=0, ret=2.0,
-                         all_next_obs=np.zeros(6, np.float32), k=2.0, done=done)
+                         all_next_obs=np.zeros(6, np.float32), k=2.0, done=done, next_joint=np.zeros(2, np.int64),
+                         next_running=np.zeros(2, np.float32))
     y = m.target(m.buffer.sample(4, m.rng))
     expected = 2.0 + 0.25 * (6.0 - np.log(0.25) / 10.0)
     assert y[0].tolist() == pytest.approx([expected] * 4, rel=1e-5)
@@ -339,3 +340,133 @@ def test_greedy_skills_in_numpy_are_the_torch_policy():
     extras = rng.normal(size=(5, EXTRAS)).astype(np.float32)
     np.testing.assert_allclose(GreedySkillsNumpy(agent)(imgs, extras), agent.act(imgs, extras, deterministic=True),
                                atol=1e-5)
+
+
+# -- the SMDP discount, the baselines' schedules and targets (the comparison's fairness) -----------
+
+
+def test_smdp_return_and_k_count_elapsed_control_steps_in_option_durations():
+    acc = SMDPAccumulator(gamma=0.9, steps_per_option=5)
+    acc.begin(np.zeros(3, np.float32), 3, np.zeros(8, np.float32))
+    acc.add([1.0] * 5)  # the first decision of the joint process: 5 control steps
+    acc.add([2.0, 2.0])  # a partner decided after 2 more
+    tr = acc.close(np.ones(3, np.float32), terminated=False)
+    assert tr["ret"] == pytest.approx(sum(0.9 ** (j / 5) for j in range(5)) + 2.0 * (0.9**1.0 + 0.9**1.2))
+    assert tr["k"] == pytest.approx(7 / 5)  # the bootstrap discounts by 1.4 option durations, γ^1.4
+
+
+class _Recorder:
+    """A learner that plays fixed options and keeps what the rollout hands it."""
+
+    def __init__(self, plan, unit):
+        self.plan, self.discount_unit, self.stored = plan, unit, []
+        self.cfg = HeroConfig(gamma=0.9)
+
+    def featurize(self, obs):
+        return np.concatenate([obs["speed"], obs["lane"]]).astype(np.float32)
+
+    def act(self, flat, deciding, explore):
+        return {a: self.plan[a] for a in deciding}
+
+    def store(self, agent, tr):
+        self.stored.append((agent, tr))
+
+    def store_opponents(self, *args):
+        pass
+
+    def update(self):
+        return {}
+
+    def end_episode(self):
+        pass
+
+
+@pytest.mark.parametrize("unit", ["option_duration", "decision"])
+def test_rollout_discounts_by_elapsed_control_steps_whoever_decides(unit):
+    """learner_0 changes lane (a long option) while its partners decide every 5 steps: in option
+    durations its k is its lane change's steps / 5; per decision it is the joint process's count."""
+    import hero_sumo
+    from hero_sumo.learn.rollout import run_episode
+
+    env = hero_sumo.parallel_env("scenarios/merge.sumocfg", level="option", seed=0, time_limit=6.0)
+    rec = _Recorder({"learner_0": 3, "learner_1": 0, "learner_2": 0}, unit)
+    episode, _ = run_episode(env, rec, seed=0, explore=False, train=True)
+    env.close()
+    steps = episode["length"] * 1.0
+    for agent in ("learner_0", "learner_1", "learner_2"):
+        ks = [tr["k"] for a, tr in rec.stored if a == agent]
+        if unit == "option_duration":
+            assert sum(ks) * 5 == pytest.approx(steps)  # every control step counted once, in fifths
+        else:
+            assert all(k == int(k) and k >= 1 for k in ks)  # whole decisions of the joint process
+    lane_change = [tr for a, tr in rec.stored if a == "learner_0" and tr["option"] == 3][0]
+    partner = [tr for a, tr in rec.stored if a == "learner_1"]
+    if unit == "option_duration":
+        assert lane_change["k"] > 1.0 and all(tr["k"] == pytest.approx(1.0) for tr in partner[:-1])
+    else:  # the lane change spans several of the partners' 5-step decisions
+        assert lane_change["k"] >= 2 and all(tr["k"] == 1 for tr in partner[:-1])
+
+
+def test_idqn_epsilon_reaches_its_floor_within_the_run_and_is_logged():
+    from hero_sumo.learn.idqn import IDQN, IDQNConfig
+
+    q = IDQN(["a", "b"], obs_dim=3, cfg=IDQNConfig(eps_decay_fraction=0.5, learning_starts=1, batch_size=2), seed=0)
+    q.budget_episodes = 600
+    assert q.epsilon == pytest.approx(1.0)
+    for _ in range(150):
+        q.end_episode()
+    assert q.epsilon == pytest.approx(1.0 - 0.95 * 0.5)
+    for _ in range(150):
+        q.end_episode()
+    assert q.epsilon == pytest.approx(0.05)  # the floor at half the budget, and kept after
+    for _ in range(300):
+        q.end_episode()
+    assert q.epsilon == pytest.approx(0.05)
+    for a in ("a", "b"):
+        for _ in range(2):
+            q.buffer.add(a, obs=np.zeros(3, np.float32), option=0, ret=0.0, next_obs=np.zeros(3, np.float32), k=1.0, done=0.0)
+    assert q.update()["epsilon"] == pytest.approx(0.05)  # in every update's row of metrics.csv
+
+
+def _centralised_batch(n, b, d, next_joint, next_running):
+    """A batch as AgentReplay returns it (a deciding agent's next_joint slot is stored as 0)."""
+    rng = np.random.default_rng(0)
+    return {"all_obs": torch.as_tensor(rng.normal(size=(n, b, n * d)).astype(np.float32)),
+            "all_next_obs": torch.as_tensor(rng.normal(size=(n, b, n * d)).astype(np.float32)),
+            "joint": torch.zeros(n, b, n, dtype=torch.long), "option": torch.zeros(n, b, dtype=torch.long),
+            "ret": torch.zeros(n, b), "k": torch.ones(n, b), "done": torch.zeros(n, b),
+            "next_joint": torch.as_tensor(next_joint).expand(n, b, n).clone(),
+            "next_running": torch.as_tensor(next_running, dtype=torch.float32).expand(n, b, n).clone()}
+
+
+def test_maddpg_target_keeps_the_options_that_still_run():
+    from hero_sumo.learn.maddpg import MADDPG, MADDPGConfig
+
+    n, b, d = 3, 16, 4
+    m = MADDPG(["a", "b", "c"], obs_dim=d, cfg=MADDPGConfig(batch_size=b, learning_starts=1), seed=0)
+    batch = _centralised_batch(n, b, d, next_joint=[0, 3, 0], next_running=[0.0, 1.0, 0.0])  # b still runs option 3
+    m.buffer.sample = lambda *args, **kw: batch
+    m.buffer.size[:] = b  # every agent holds enough to learn
+    seen = []
+    real = m.critics_t.forward
+    m.critics_t.forward = lambda x: (seen.append(x.detach().clone()), real(x))[1]
+    m.update()
+    acts = seen[0][..., n * d:].reshape(n, b, n, 4)
+    assert torch.equal(acts[:, :, 1].argmax(-1), torch.full((n, b), 3))  # the running option, in every agent's target
+    assert (acts.sum(-1) == 1).all()  # and one-hot options for the deciding ones
+
+
+def test_maac_target_keeps_the_options_that_still_run():
+    from hero_sumo.learn.maac import MAAC, MAACConfig
+
+    n, b, d = 3, 16, 4
+    m = MAAC(["a", "b", "c"], obs_dim=d, cfg=MAACConfig(batch_size=b, learning_starts=1), seed=0)
+    batch = _centralised_batch(n, b, d, next_joint=[0, 0, 2], next_running=[0.0, 0.0, 1.0])  # c still runs option 2
+    seen = []
+    real = m.critic_t.own
+    m.critic_t.own = lambda obs, acts: (seen.append(acts.clone()), real(obs, acts))[1]
+    for _ in range(5):  # the deciding agents sample anew each time; the running one never changes
+        m.target(batch)
+    for acts in seen:
+        assert torch.equal(acts[:, :, 2].argmax(-1), torch.full((n, b), 2))
+    assert len({tuple(acts[:, :, 0].argmax(-1).flatten().tolist()) for acts in seen}) > 1

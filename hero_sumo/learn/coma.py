@@ -2,7 +2,9 @@
 option, the counterfactual baseline b(s, u_-i) = Σ_a π_i(a|s_i) Q(s, (a, u_-i)) (detached), the
 advantage A_i = Q(s, u) - b, actors trained by -log π_i(u_i|s_i) A_i, and the critic trained on
 TD(λ) targets from a target critic, over on-policy batches of whole episodes (as pymarl does).
-Actor and critic are shared by the agents, with the agent's one-hot id as input (pymarl).
+Actor and critic are shared by the agents, with the agent's one-hot id as input (pymarl), and
+pymarl's exploration: while training the policy is mixed with uniform, (1 - ε) π + ε/|A|, ε
+annealed from 0.5 to 0.01 over half the run (the mixed policy is also the one in the gradient).
 
 With asynchronous options each agent's decisions form its own SMDP sequence; TD(λ) runs along it:
   G_t = R_t + γ^{k_t} [(1 - λ) Q'(s_{t+1}, u_{t+1}) + λ G_{t+1}],  the last G_T = R_T + γ^{k_T} (1 - d) V'(s')
@@ -20,7 +22,7 @@ import torch.nn.functional as F
 from ..options import N_OPTIONS
 from .common import LearnerBase
 from .hero import choose_option
-from .networks import mlp
+from .networks import mlp, softmax
 
 
 @dataclass
@@ -29,8 +31,11 @@ class COMAConfig:
     gamma: float = 0.95  # paper
     td_lambda: float = 0.8  # pymarl
     hidden: int = 32  # paper (pymarl: 64 / 128)
-    batch_episodes: int = 4  # episodes per on-policy update (pymarl: 8)
-    critic_updates: int = 4  # critic passes over each batch before the actor's step
+    batch_episodes: int = 2  # episodes per on-policy update (pymarl: 8 parallel ones); 300 updates in 600 episodes
+    critic_updates: int = 4  # critic passes over each batch before the actor's step (pymarl: 1)
+    epsilon_start: float = 0.5  # pymarl's ε floor: the policy mixed with uniform, (1-ε) π + ε/|A| ...
+    epsilon_finish: float = 0.01  # ... annealed to this ...
+    epsilon_fraction: float = 0.5  # ... over this fraction of the run's episodes (pymarl: 100k of 2M steps)
     target_update_interval: int = 20  # batches between hard target-critic updates (pymarl: 200 episodes)
     grad_clip: float = 10.0  # pymarl
     entropy_coef: float = 0.01
@@ -60,9 +65,17 @@ class COMA(LearnerBase):
         self.batch: list[dict[str, list[dict]]] = []
         self.batches = 0
 
-    def _pi(self, obs: torch.Tensor, idx: int) -> torch.Tensor:
+    @property
+    def epsilon(self) -> float:
+        c = self.cfg
+        span = max(1.0, c.epsilon_fraction * (self.budget_episodes or 600))
+        return c.epsilon_finish + (c.epsilon_start - c.epsilon_finish) * max(0.0, 1.0 - self.episodes / span)
+
+    def _pi(self, obs: torch.Tensor, idx: int, floor: bool = True) -> torch.Tensor:
+        """The shared actor's policy for agent ``idx``, with pymarl's ε floor while training."""
         ids = F.one_hot(torch.full((len(obs),), idx), self.n).float()
-        return F.softmax(self.actor(torch.cat([obs, ids], -1)), -1)
+        pi = softmax(self.actor(torch.cat([obs, ids], -1)))
+        return (1 - self.epsilon) * pi + self.epsilon / N_OPTIONS if floor else pi
 
     def _critic_in(self, all_obs: torch.Tensor, idx: int, joint: torch.Tensor) -> torch.Tensor:
         ids = F.one_hot(torch.full((len(all_obs),), idx), self.n).float()
@@ -73,7 +86,7 @@ class COMA(LearnerBase):
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:
         out = {}
         for a in deciding:
-            p = self._pi(torch.as_tensor(obs[a])[None], self.agents.index(a))[0].numpy()
+            p = self._pi(torch.as_tensor(obs[a])[None], self.agents.index(a), floor=explore)[0].numpy()
             out[a] = choose_option(self.rng, p, explore)
         return out
 
@@ -81,6 +94,7 @@ class COMA(LearnerBase):
         self.episode[agent].append({**tr, "joint": np.where(tr["joint"] < 0, 0, tr["joint"])})
 
     def end_episode(self) -> None:
+        super().end_episode()
         self.batch.append(self.episode)
         self.episode = {a: [] for a in self.agents}
 
@@ -156,4 +170,5 @@ class COMA(LearnerBase):
         self.batches += 1
         if self.batches % c.target_update_interval == 0:
             self.critic_t.load_state_dict(self.critic.state_dict())
-        return {"critic_loss": loss.item(), "actor_loss": actor_loss.item(), "policy_entropy": ent / n_items}
+        return {"critic_loss": loss.item(), "actor_loss": actor_loss.item(), "policy_entropy": ent / n_items,
+                "epsilon": self.epsilon}

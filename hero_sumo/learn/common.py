@@ -20,6 +20,8 @@ class LearnerBase:
         self.rng = np.random.default_rng(seed)
         torch.manual_seed(seed)
         self.steps = 0
+        self.episodes = 0  # finished training episodes
+        self.budget_episodes = 0  # the run's length, set by make_learner (schedules relative to it)
         self.modules: dict = {}
         self.buffer: AgentReplay | None = None
 
@@ -29,6 +31,7 @@ class LearnerBase:
         return AgentReplay(self.agents, capacity, {
             "all_obs": ((n * d,), np.float32), "joint": ((n,), np.int64), "option": ((), np.int64),
             "ret": ((), np.float32), "all_next_obs": ((n * d,), np.float32), "k": ((), np.float32), "done": ((), np.float32),
+            "next_joint": ((n,), np.int64), "next_running": ((n,), np.float32),  # the options still running at s'
         })  # fmt: skip
 
     def featurize(self, o: dict) -> np.ndarray:
@@ -42,8 +45,11 @@ class LearnerBase:
         return torch.from_numpy(x)
 
     def store(self, agent: str, tr: dict) -> None:
-        tr = {**tr, "joint": np.where(tr["joint"] < 0, 0, tr["joint"])}
+        tr = {**tr, "joint": np.maximum(tr["joint"], 0), "next_joint": np.maximum(tr["next_joint"], 0)}  # -1: none yet
         self.buffer.add(agent, **{k: tr[k] for k in self.buffer.data})
+
+    def end_episode(self) -> None:
+        self.episodes += 1
 
     def store_opponents(self, agent, obs, others) -> None:
         """No opponent model."""
@@ -59,7 +65,7 @@ class LearnerBase:
 
     def state_dict(self, with_buffers: bool = False) -> dict:
         state = {"modules": {k: m.state_dict() for k, m in self.modules.items()}, "steps": self.steps,
-                 "rng": self.rng.bit_generator.state}
+                 "episodes": self.episodes, "rng": self.rng.bit_generator.state}
         if with_buffers and self.buffer is not None:
             state["buffer"] = self.buffer.state_dict()
         return state
@@ -68,6 +74,7 @@ class LearnerBase:
         for k, m in self.modules.items():
             m.load_state_dict(state["modules"][k])
         self.steps = state["steps"]
+        self.episodes = state.get("episodes", 0)
         self.rng.bit_generator.state = state["rng"]
         if "buffer" in state and self.buffer is not None:
             self.buffer.load_state_dict(state["buffer"])

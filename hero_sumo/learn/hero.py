@@ -16,7 +16,10 @@ The actor follows the policy gradient with the critic (paper eq. for ∇J), in i
 Σ_o π(o|s) Q(s, o, o_-i) (the same expectation with lower variance), plus an entropy bonus.
 
 ``opponent_model=False`` is the ablation "hero-noom": the actor sees no predictions and the
-target uses the others' options as last observed.
+target uses the others' options as last observed. The two uses the paper claims are ablated on
+their own too: ``model_in_actor=False`` ("hero-noom-actor": the model trains and shapes only the
+target) and ``model_in_target=False`` ("hero-noom-target": the actor sees the predictions, the
+target takes the others' options as last observed).
 
 All agents' networks are evaluated as one (``networks.batched_mlp``: stacked weights, one batched
 matmul per layer), so an update is one forward and one backward pass for every agent; each
@@ -28,6 +31,7 @@ Updates start once every agent holds ``learning_starts`` transitions.
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -37,7 +41,15 @@ import torch.nn.functional as F
 
 from ..options import N_OPTIONS
 from .buffers import AgentReplay
-from .networks import BatchedLinear, batched_mlp, clip_grad_norm_per_member_, polyak_update
+from .networks import (
+    BatchedLinear,
+    MemberAdam,
+    batched_mlp,
+    clip_grad_norm_per_member_,
+    log_softmax,
+    polyak_update,
+    softmax,
+)
 
 
 @dataclass
@@ -57,19 +69,22 @@ class HeroConfig:
     learning_starts: int = 256  # transitions per agent before updates begin
     update_every: int = 1  # option-level steps between updates
     grad_clip: float = 1.0
-    opponent_model: bool = True
+    opponent_model: bool = True  # False: no opponent model at all ("hero-noom")
+    model_in_actor: bool = True  # the actor sees the model's predictions (False: "hero-noom-actor")
+    model_in_target: bool = True  # the TD target's expectation is over the model (False: "hero-noom-target")
     exact_max: int = 256  # enumerate joint opponent options up to this many
     lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
     imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
 
 
 def flatten_obs(o: dict, sectors: int = 0) -> np.ndarray:
-    """[lidar (min-pooled into ``sectors``), speed x5, lane one-hot, the others' options]: the
-    others' options stay last (``store`` reads them from the tail)."""
+    """[lidar (min-pooled into ``sectors``), speed x5, lane one-hot (, the others' options when the
+    env observes them)]."""
     lidar = o["lidar"]
     if sectors and len(lidar) % sectors == 0:
         lidar = lidar.reshape(sectors, -1).min(axis=1)
-    return np.concatenate([lidar, o["speed"] * 5.0, o["lane"], o["others"]]).astype(np.float32)
+    parts = [lidar, o["speed"] * 5.0, o["lane"]] + ([o["others"]] if "others" in o else [])
+    return np.concatenate(parts).astype(np.float32)
 
 
 def choose_option(rng: np.random.Generator, probs: np.ndarray, explore: bool) -> int:
@@ -82,7 +97,7 @@ def obs_dim_of(space, sectors: int = 0) -> int:
     sp = space.spaces
     lidar = sp["lidar"].shape[0]
     lidar = sectors if sectors and lidar % sectors == 0 else lidar
-    return lidar + 1 + sp["lane"].shape[0] + sp["others"].shape[0]
+    return lidar + 1 + sp["lane"].shape[0] + (sp["others"].shape[0] if "others" in sp else 0)
 
 
 def onehots(options, n_others: int) -> np.ndarray:
@@ -94,20 +109,29 @@ def onehots(options, n_others: int) -> np.ndarray:
 
 
 class SMDPAccumulator:
-    """Sums one agent's rewards over its running option: R = Σ_j γ^j r_j, k = steps so far."""
+    """One agent's running option as an SMDP transition, discounted by elapsed control steps:
+    R = Σ_j γ^(j / steps_per_option) r_j over the option's control steps j, and k = elapsed steps /
+    steps_per_option, so the bootstrap γ^k discounts by the time the option took, in units of an
+    option's duration (1 s), whoever decided in between (the same unit for every learner)."""
 
-    def __init__(self, gamma: float):
-        self.gamma = gamma
+    def __init__(self, gamma: float, steps_per_option: int = 1):
+        self.gamma, self.spo = gamma, max(1, int(steps_per_option))
         self.start = None
 
     def begin(self, obs: np.ndarray, option: int, others: np.ndarray, extra: dict | None = None) -> None:
         """``extra``: what centralised learners also keep (every agent's observation, joint options)."""
         self.start = (obs, option, others, extra or {})
-        self.ret, self.k = 0.0, 0
+        self.ret, self.steps = 0.0, 0
 
-    def add(self, reward: float) -> None:
-        self.ret += self.gamma**self.k * reward
-        self.k += 1
+    def add(self, rewards) -> None:
+        """The team rewards of the control steps that just elapsed (a number counts as one step)."""
+        for r in np.atleast_1d(np.asarray(rewards, dtype=float)):
+            self.ret += self.gamma ** (self.steps / self.spo) * float(r)
+            self.steps += 1
+
+    @property
+    def k(self) -> float:
+        return self.steps / self.spo
 
     def close(self, next_obs: np.ndarray, terminated: bool, next_extra: dict | None = None) -> dict:
         """The transition; ``terminated`` False for a time limit (bootstrapped with γ^k)."""
@@ -158,9 +182,19 @@ class HeroCritic(torch.nn.Module):
     def expected(self, obs: torch.Tensor, others: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
         """Σ_c w_c Q(s, ·, o_c), (n, B, A), for joint options o_c (C, od) with weights (n, B, C).
 
-        The last layer is affine, so it is applied once to Σ_c w_c h_c instead of to every h_c."""
-        x = self._hidden(obs, others)  # (n, B, C, H)
-        mixed = (weights[:, :, None, :] @ x).squeeze(2)  # (n, B, H)
+        The first layer is linear, so W [s, o] = W_s s + W_o o is formed once per sample and once
+        per joint option; the last is affine, so it is applied once to Σ_c w_c h_c. The joint
+        options go one at a time: (n, B, H) tensors stay in cache, where (n, B, C, H) ones did not."""
+        first, d = self.net[0], self.obs_dim
+        h = torch.baddbmm(first.bias, obs, first.weight[:, :d])  # (n, B, H)
+        ho = others @ first.weight[:, d:]  # (n, C, H)
+        middle = [m for m in self.net[2:-1] if isinstance(m, BatchedLinear)]
+        mixed = torch.zeros_like(h)
+        for c in range(len(others)):
+            x = torch.relu_(h + ho[:, None, c, :])
+            for layer in middle:
+                x = torch.relu_(layer(x))
+            mixed.addcmul_(weights[:, :, c : c + 1], x)
         last = self.net[-1]
         return torch.baddbmm(last.bias * weights.sum(-1, keepdim=True), mixed, last.weight)
 
@@ -177,13 +211,19 @@ class HeroCritic(torch.nn.Module):
         return x.reshape(n, b, len(others), -1)
 
 
+@functools.lru_cache(maxsize=8)
+def _joint_options(m: int, a: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every joint option of m others, as indices (C, M) and one-hots (C, M*A)."""
+    combos = torch.tensor(list(itertools.product(range(a), repeat=m)))
+    return combos, F.one_hot(combos, a).float().reshape(len(combos), m * a)
+
+
 def expected_next_value_all(critic_t: HeroCritic, pi_next: torch.Tensor, opp_probs: torch.Tensor,
                             obs_next: torch.Tensor) -> torch.Tensor:
     """:func:`expected_next_value` for all agents at once: pi_next (n, B, A), opp_probs (n, B, M, A)."""
     n, b, m, a = opp_probs.shape
-    combos = torch.tensor(list(itertools.product(range(a), repeat=m)))  # (C, M)
+    combos, others = _joint_options(m, a)
     weights = opp_probs[:, :, torch.arange(m)[None, :], combos].prod(-1)  # (n, B, C)
-    others = F.one_hot(combos, a).float().reshape(len(combos), m * a)
     return (pi_next * critic_t.expected(obs_next, others, weights)).sum(-1)
 
 
@@ -206,10 +246,10 @@ class Hero:
         self.actor = batched_mlp(n, [obs_dim + od, h, h, N_OPTIONS])
         self.critic = HeroCritic(n, obs_dim, od, h)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
-        self.opp_opt = torch.optim.Adam(self.opp.parameters(), lr=cfg.lr) if self.opp is not None else None
-        self.imitation_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.imitation_lr)
+        self.actor_opt = MemberAdam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = MemberAdam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.opp_opt = MemberAdam(self.opp.parameters(), lr=cfg.lr) if self.opp is not None else None
+        self.imitation_opt = MemberAdam(self.actor.parameters(), lr=cfg.imitation_lr)
         spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "others": ((od,), np.float32),
                 "ret": ((), np.float32), "next_obs": ((obs_dim,), np.float32), "next_others": ((od,), np.float32),
                 "k": ((), np.float32), "done": ((), np.float32)}
@@ -217,21 +257,30 @@ class Hero:
         self.opp_buffer = AgentReplay(agents, cfg.buffer_size, {"obs": ((obs_dim,), np.float32), "others_idx": ((m,), np.int64)})
         self.demos = AgentReplay(agents, 20_000, {"obs": ((obs_dim,), np.float32), "option": ((), np.int64)})
         self.steps = 0
+        self.episodes = 0
 
     # -- the three networks of every agent -----------------------------------------------------------
     def opp_probs(self, obs: torch.Tensor) -> torch.Tensor:
         """π̂(o_-i | s) as (n, B, M, A) for obs (n, B, d)."""
         if self.opp is None:
             return obs.new_zeros(*obs.shape[:2], 0, N_OPTIONS)
-        return F.softmax(self.opp(obs).reshape(*obs.shape[:2], self.m, N_OPTIONS), -1)
+        return softmax(self.opp(obs).reshape(*obs.shape[:2], self.m, N_OPTIONS))
 
-    def policy(self, obs: torch.Tensor) -> torch.Tensor:
-        """π(o_i | s, ô_-i) probabilities (n, B, A); the ablation feeds zeros for the predictions."""
-        if self.cfg.opponent_model and self.m:
-            pred = self.opp_probs(obs).detach().flatten(2)
+    @property
+    def uses_model(self) -> tuple[bool, bool]:
+        """(in the actor, in the target): where the opponent model's predictions are used."""
+        c = self.cfg
+        on = bool(c.opponent_model and self.m)
+        return on and c.model_in_actor, on and c.model_in_target
+
+    def policy(self, obs: torch.Tensor, opp: torch.Tensor | None = None) -> torch.Tensor:
+        """π(o_i | s, ô_-i) probabilities (n, B, A), given the model's predictions ``opp`` for obs
+        (computed when not given); without the model in the actor, zeros stand for them."""
+        if self.uses_model[0]:
+            pred = (self.opp_probs(obs) if opp is None else opp).detach().flatten(2)
         else:
             pred = obs.new_zeros(*obs.shape[:2], self.m * N_OPTIONS)
-        return F.softmax(self.actor(torch.cat([obs, pred], -1)), -1)
+        return softmax(self.actor(torch.cat([obs, pred], -1)))
 
     def featurize(self, o: dict) -> np.ndarray:
         return flatten_obs(o, self.cfg.lidar_sectors)
@@ -248,10 +297,9 @@ class Hero:
         return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
 
     def store(self, agent: str, tr: dict) -> None:
-        """An SMDP transition; the others' options at s' are the tail of the flat observation."""
-        od = self.m * N_OPTIONS
-        next_others = tr["next_obs"][len(tr["next_obs"]) - od:] if od else np.zeros(0, np.float32)
-        self.buffer.add(agent, next_others=next_others, **{k: tr[k] for k in self.buffer.data if k != "next_others"})
+        """An SMDP transition; ``next_others``: the others' options as they ran at s' (-1: none)."""
+        self.buffer.add(agent, **{k: tr[k] for k in self.buffer.data if k != "next_others"},
+                        next_others=onehots([o for j, o in enumerate(tr["next_joint"]) if j != self.agents.index(agent)], self.m))
 
     def store_opponents(self, agent: str, obs: np.ndarray, others_idx: np.ndarray) -> None:
         self.opp_buffer.add(agent, obs=obs, others_idx=others_idx)
@@ -259,9 +307,12 @@ class Hero:
     def store_demo(self, agent: str, obs: np.ndarray, option: int) -> None:
         self.demos.add(agent, obs=obs, option=option)
 
+    def end_episode(self) -> None:
+        self.episodes += 1
+
     def imitate(self, updates: int, batch: int = 256) -> float:
         """Fit every agent's actor to the stored teacher options; returns the last mean loss."""
-        if self.demos.min_size() == 0:
+        if not (self.demos.size > 0).any():
             return float("nan")
         loss = torch.zeros(())
         for _ in range(updates):
@@ -270,65 +321,75 @@ class Hero:
             loss = F.nll_loss(logp.flatten(0, 1), b["option"].flatten(), reduction="none").reshape(self.n, -1).mean(1)
             self.imitation_opt.zero_grad(set_to_none=True)
             loss.sum().backward()
-            self.imitation_opt.step()
+            self.imitation_opt.step(torch.from_numpy(self.demos.size > 0))
         return loss.mean().item()
 
     # -- learning --------------------------------------------------------------------------------------
     def update(self) -> dict[str, float]:
+        """One update of every agent that holds ``learning_starts`` transitions (the others wait,
+        as separate learners would)."""
         self.steps += 1
         cfg = self.cfg
-        if self.steps % cfg.update_every or self.buffer.min_size() < cfg.learning_starts:
+        active = torch.from_numpy(self.buffer.size >= cfg.learning_starts)
+        if self.steps % cfg.update_every or not active.any():
             return {}
         batch = self.buffer.sample(cfg.batch_size, self.rng)
-        opp_batch = self.opp_buffer.sample(cfg.batch_size, self.rng) if self.opp_buffer.min_size() >= cfg.learning_starts else None
-        return self.learn(batch, opp_batch)
+        opp_active = torch.from_numpy(self.opp_buffer.size >= cfg.learning_starts) & active
+        opp_batch = self.opp_buffer.sample(cfg.batch_size, self.rng) if opp_active.any() else None
+        return self.learn(batch, opp_batch, active, opp_active)
 
-    def learn(self, t: dict[str, torch.Tensor], opp_batch: dict[str, torch.Tensor] | None) -> dict[str, float]:
-        """One update of every agent's three networks on (n, B, ...) batches; the mean over agents
-        of each loss."""
+    def learn(self, t: dict[str, torch.Tensor], opp_batch: dict[str, torch.Tensor] | None,
+              active: torch.Tensor | None = None, opp_active: torch.Tensor | None = None) -> dict[str, float]:
+        """One update of the ``active`` agents' three networks on (n, B, ...) batches (all when None);
+        the mean over them of each loss."""
         cfg = self.cfg
         out = {}
+        active = torch.ones(self.n, dtype=torch.bool) if active is None else active
+        opp_active = active if opp_active is None else opp_active
+        on, opp_on = active.float(), opp_active.float()
+        in_actor, in_target = self.uses_model
         # opponent model: log-likelihood of the others' options + entropy bonus
-        if self.opp is not None and opp_batch is not None and cfg.opponent_model:
+        if self.opp is not None and opp_batch is not None and (in_actor or in_target) and opp_active.any():
             seen = opp_batch["others_idx"].long()  # (n, B, M)
             logits = self.opp(opp_batch["obs"]).reshape(*seen.shape, N_OPTIONS)
-            logp = F.log_softmax(logits, -1)
+            logp = log_softmax(logits)
             nll = -logp.gather(-1, seen[..., None]).squeeze(-1).mean((1, 2))  # (n,)
             entropy = -(logp.exp() * logp).sum(-1).mean((1, 2))
             self.opp_opt.zero_grad(set_to_none=True)
-            (nll - cfg.opp_entropy * entropy).sum().backward()
+            ((nll - cfg.opp_entropy * entropy) * opp_on).sum().backward()
             clip_grad_norm_per_member_(self.opp.parameters(), cfg.grad_clip)
-            self.opp_opt.step()
-            out.update(opp_loss=nll.mean().item(), opp_acc=(logits.argmax(-1) == seen).float().mean().item())
+            self.opp_opt.step(opp_active)
+            acc = (logits.argmax(-1) == seen).float().mean((1, 2))
+            out.update(opp_loss=nll[opp_active].mean().item(), opp_acc=acc[opp_active].mean().item())
         # critic: SMDP target with γ^k, expectation over the opponent model
         with torch.no_grad():
-            pi_next = self.policy(t["next_obs"])
-            if cfg.opponent_model and self.m and N_OPTIONS**self.m <= cfg.exact_max:
-                v_next = expected_next_value_all(self.critic_target, pi_next, self.opp_probs(t["next_obs"]), t["next_obs"])
+            opp_next = self.opp_probs(t["next_obs"]) if in_actor or in_target else None
+            pi_next = self.policy(t["next_obs"], opp_next)
+            if in_target and N_OPTIONS**self.m <= cfg.exact_max:
+                v_next = expected_next_value_all(self.critic_target, pi_next, opp_next, t["next_obs"])
             else:  # the others' options as last observed (ablation), or the probabilities as input
-                others_next = (self.opp_probs(t["next_obs"]).flatten(2) if cfg.opponent_model and self.m
-                               else t["next_others"])
+                others_next = opp_next.flatten(2) if in_target else t["next_others"]
                 v_next = (pi_next * self.critic_target(t["next_obs"], others_next)).sum(-1)
             y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * v_next
         q_all = self.critic(t["obs"], t["others"])
         q = q_all.gather(-1, t["option"].long()[..., None]).squeeze(-1)
         critic_loss = ((q - y) ** 2).mean(1)  # (n,)
         self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.sum().backward()
+        (critic_loss * on).sum().backward()
         clip_grad_norm_per_member_(self.critic.parameters(), cfg.grad_clip)
-        self.critic_opt.step()
+        self.critic_opt.step(active)
         # actor: Σ_o π(o|s, ô_-i) Q(s, o, o_-i) + entropy
         pi = self.policy(t["obs"])
         q_det = q_all.detach()
         entropy = -(pi * torch.log(pi + 1e-8)).sum(-1).mean(1)
         actor_loss = -(pi * q_det).sum(-1).mean(1) - cfg.entropy_coef * entropy
         self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.sum().backward()
+        (actor_loss * on).sum().backward()
         clip_grad_norm_per_member_(self.actor.parameters(), cfg.grad_clip)
-        self.actor_opt.step()
-        polyak_update(self.critic, self.critic_target, cfg.tau)
-        out.update(critic_loss=critic_loss.mean().item(), actor_loss=actor_loss.mean().item(),
-                   policy_entropy=entropy.mean().item())
+        self.actor_opt.step(active)
+        polyak_update(self.critic, self.critic_target, cfg.tau, active)
+        out.update(critic_loss=critic_loss[active].mean().item(), actor_loss=actor_loss[active].mean().item(),
+                   policy_entropy=entropy[active].mean().item())
         return out
 
     # -- checkpoints ------------------------------------------------------------------------------------
@@ -341,7 +402,7 @@ class Hero:
 
     def state_dict(self, with_buffers: bool = False) -> dict:
         state = {"modules": {k: m.state_dict() for k, m in self.modules().items()}, "steps": self.steps,
-                 "rng": self.rng.bit_generator.state}
+                 "episodes": self.episodes, "rng": self.rng.bit_generator.state}
         if with_buffers:
             state["buffers"] = {"buffer": self.buffer.state_dict(), "opp_buffer": self.opp_buffer.state_dict()}
         return state
@@ -354,6 +415,7 @@ class Hero:
             if k in state["modules"]:
                 m.load_state_dict(state["modules"][k])
         self.steps = state["steps"]
+        self.episodes = state.get("episodes", 0)
         self.rng.bit_generator.state = state["rng"]
         for k, b in state.get("buffers", {}).items():
             getattr(self, k).load_state_dict(b)

@@ -1,5 +1,6 @@
 """Independent DQN (baseline, paper §V-A): each agent learns Q_i(s_i, o_i) on its own observation
-and the shared team reward, ε-greedy with ε annealed linearly, a target network, double-Q:
+and the shared team reward, ε-greedy with ε annealed linearly over half the run's episodes, a
+target network, double-Q:
 
     y = R + γ^k (1 - d) Q'(s', argmax_o Q(s', o))      (SMDP: R summed over the option, k its length)
 
@@ -19,7 +20,7 @@ import torch.nn.functional as F
 from ..options import N_OPTIONS
 from .buffers import AgentReplay
 from .common import LearnerBase
-from .networks import batched_mlp, clip_grad_norm_per_member_, polyak_update
+from .networks import MemberAdam, batched_mlp, clip_grad_norm_per_member_, polyak_update
 
 
 @dataclass
@@ -34,7 +35,7 @@ class IDQNConfig:
     tau: float = 0.01  # paper (Polyak target update every update; CleanRL copies every 500 steps)
     eps_start: float = 1.0
     eps_end: float = 0.05
-    eps_decay_steps: int = 6000  # option-level steps over which ε falls (CleanRL: 50% of the run)
+    eps_decay_fraction: float = 0.5  # ε falls linearly over this fraction of the run's episodes (CleanRL: 50%)
     learning_starts: int = 256
     update_every: int = 1
     grad_clip: float = 10.0
@@ -49,7 +50,7 @@ class IDQN(LearnerBase):
         super().__init__(agents, obs_dim, cfg, seed)
         self.q = batched_mlp(self.n, [obs_dim, cfg.hidden, cfg.hidden, N_OPTIONS])  # every agent's own Q, as one
         self.q_target = copy.deepcopy(self.q).requires_grad_(False)
-        self.opt = torch.optim.Adam(self.q.parameters(), lr=cfg.lr)
+        self.opt = MemberAdam(self.q.parameters(), lr=cfg.lr)
         self.modules = {"q": self.q, "q_target": self.q_target, "opt": self.opt}
         spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "ret": ((), np.float32),
                 "next_obs": ((obs_dim,), np.float32), "k": ((), np.float32), "done": ((), np.float32)}
@@ -57,8 +58,10 @@ class IDQN(LearnerBase):
 
     @property
     def epsilon(self) -> float:
+        """ε after ``episodes`` of the run's ``budget_episodes``: it reaches its floor at the given fraction."""
         c = self.cfg
-        return c.eps_end + (c.eps_start - c.eps_end) * max(0.0, 1.0 - self.steps / c.eps_decay_steps)
+        span = max(1.0, c.eps_decay_fraction * (self.budget_episodes or 600))
+        return c.eps_end + (c.eps_start - c.eps_end) * max(0.0, 1.0 - self.episodes / span)
 
     @torch.no_grad()
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:
@@ -76,7 +79,8 @@ class IDQN(LearnerBase):
     def update(self) -> dict[str, float]:
         self.steps += 1
         c = self.cfg
-        if self.steps % c.update_every or self.buffer.min_size() < c.learning_starts:
+        active = torch.from_numpy(self.buffer.size >= c.learning_starts)  # each agent starts when it holds enough
+        if self.steps % c.update_every or not active.any():
             return {}
         b = self.buffer.sample(c.batch_size, self.rng)  # (n, B, ...)
         with torch.no_grad():
@@ -86,8 +90,8 @@ class IDQN(LearnerBase):
         q = self.q(b["obs"]).gather(-1, b["option"][..., None]).squeeze(-1)
         loss = F.smooth_l1_loss(q, y, reduction="none").mean(1)  # (n,)
         self.opt.zero_grad(set_to_none=True)
-        loss.sum().backward()
+        (loss * active.float()).sum().backward()
         clip_grad_norm_per_member_(self.q.parameters(), c.grad_clip)
-        self.opt.step()
-        polyak_update(self.q, self.q_target, c.tau)
-        return {"critic_loss": loss.mean().item(), "epsilon": self.epsilon}
+        self.opt.step(active)
+        polyak_update(self.q, self.q_target, c.tau, active)
+        return {"critic_loss": loss[active].mean().item(), "epsilon": self.epsilon}

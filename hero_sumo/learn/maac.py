@@ -9,6 +9,7 @@ parameters' gradients are scaled by 1/N (they receive one loss per agent). Soft 
 with the entropy weight α = 1 / reward_scale (the reference's "reward scale" scales the entropy
 term, not the rewards):
   critic: y = R + γ^k (1 - d) (Q'_i(s', o'_i, o'_-i) - α log π'_i(o'_i|s'_i)),  o' ~ target policies
+          for the agents that decide at s' (an option still running at s' is kept)
   actor:  L = E[log π(o|s) · (α log π(o|s) - (Q(s, o, o_-i) - Σ_a π(a|s) Q(s, a, o_-i))).detach()]
               + 1e-3 mean(logits²),   o ~ π_i and o_-i ~ the others' current policies
 One update is one round of the reference's: a single critic step on the sum of every agent's loss
@@ -30,7 +31,15 @@ import torch.nn.functional as F
 from ..options import N_OPTIONS
 from .common import LearnerBase
 from .hero import choose_option
-from .networks import BatchedLinear, batched_mlp, clip_grad_norm_per_member_, polyak_update
+from .networks import (
+    BatchedLinear,
+    MemberAdam,
+    batched_mlp,
+    clip_grad_norm_per_member_,
+    log_softmax,
+    polyak_update,
+    softmax,
+)
 
 
 @dataclass
@@ -51,7 +60,7 @@ class MAACConfig:
 
 def sample_categorical(logits: torch.Tensor) -> torch.Tensor:
     """One draw per row of softmax(logits) over the last dimension (inverse CDF of a uniform)."""
-    cdf = F.softmax(logits, -1).cumsum(-1)
+    cdf = softmax(logits).cumsum(-1)
     u = torch.rand(cdf.shape[:-1] + (1,), dtype=cdf.dtype)
     return (cdf < u).sum(-1).clamp(max=logits.shape[-1] - 1)
 
@@ -128,7 +137,7 @@ class MAAC(LearnerBase):
         self.policies = batched_mlp(n, [obs_dim, h, h, N_OPTIONS])
         self.policies_t = copy.deepcopy(self.policies).requires_grad_(False)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
-        self.pi_opt = torch.optim.Adam(self.policies.parameters(), lr=cfg.pi_lr)
+        self.pi_opt = MemberAdam(self.policies.parameters(), lr=cfg.pi_lr)
         self.modules = {"critic": self.critic, "critic_t": self.critic_t, "policies": self.policies,
                         "policies_t": self.policies_t, "critic_opt": self.critic_opt, "pi_opt": self.pi_opt}
         self.buffer = self.central_buffer(cfg.buffer_size)
@@ -137,7 +146,7 @@ class MAAC(LearnerBase):
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:
         if not deciding:
             return {}
-        probs = F.softmax(self.policies(self.stacked(obs, deciding))[:, 0], -1).numpy()
+        probs = softmax(self.policies(self.stacked(obs, deciding))[:, 0]).numpy()
         return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
 
     def _policy_logits(self, policies, obs: torch.Tensor) -> torch.Tensor:
@@ -153,9 +162,10 @@ class MAAC(LearnerBase):
         nxt = b["all_next_obs"].reshape(n, -1, n, d)
         logits_t = self._policy_logits(self.policies_t, nxt)  # (n, B, n, A)
         next_o = sample_categorical(logits_t)  # (n, B, n)
+        next_o = torch.where(b["next_running"] > 0, b["next_joint"], next_o)  # a running option is kept
         mine_next = next_o[own, :, own]  # (n, B): agent i's next option in its batch
         q_next = self.critic_t.own(nxt, self.onehot(next_o)).gather(-1, mine_next[..., None]).squeeze(-1)
-        logp_next = F.log_softmax(logits_t[own, :, own], -1).gather(-1, mine_next[..., None]).squeeze(-1)
+        logp_next = log_softmax(logits_t[own, :, own]).gather(-1, mine_next[..., None]).squeeze(-1)
         return b["ret"] + c.gamma ** b["k"] * (1 - b["done"]) * (q_next - logp_next / c.reward_scale)
 
     def update(self) -> dict[str, float]:
@@ -163,8 +173,10 @@ class MAAC(LearnerBase):
         i's on its own batch), then every policy's step."""
         self.steps += 1
         c, n, d = self.cfg, self.n, self.obs_dim
-        if self.buffer.min_size() < c.learning_starts:
+        active = torch.from_numpy(self.buffer.size >= c.learning_starts)  # each agent's losses count once it holds enough
+        if not active.any():
             return {}
+        on = active.float()
         alpha = 1.0 / c.reward_scale
         b = self.buffer.sample(c.batch_size, self.rng)  # (n, B, ...): agent i's batch in row i
         bs = b["ret"].shape[1]
@@ -175,7 +187,7 @@ class MAAC(LearnerBase):
         q = self.critic.own(obs, acts).gather(-1, b["option"][..., None]).squeeze(-1)
         critic_loss = ((q - y) ** 2).mean(1)  # (n,)
         self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.sum().backward()
+        (critic_loss * on).sum().backward()
         self.critic.scale_shared_grads()
         torch.nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip * n)
         self.critic_opt.step()
@@ -183,7 +195,7 @@ class MAAC(LearnerBase):
         # current policy, as in the reference
         logits = self._policy_logits(self.policies, obs)  # (n, B, n, A)
         own_logits = logits[own, :, own]  # (n, B, A)
-        pi = F.softmax(own_logits, -1)
+        pi = softmax(own_logits)
         with torch.no_grad():
             sampled = sample_categorical(logits.detach())  # (n, B, n)
             q_i = self.critic.own(obs, self.onehot(sampled))
@@ -194,9 +206,9 @@ class MAAC(LearnerBase):
         pol = (logp * (alpha * logp - (q_o - baseline)).detach()).mean(1)
         pol = pol + 1e-3 * (own_logits**2).mean((1, 2))
         self.pi_opt.zero_grad(set_to_none=True)
-        pol.sum().backward()
+        (pol * on).sum().backward()
         clip_grad_norm_per_member_(self.policies.parameters(), 0.5)
-        self.pi_opt.step()
+        self.pi_opt.step(active)
         polyak_update(self.critic, self.critic_t, c.tau)
-        polyak_update(self.policies, self.policies_t, c.tau)
-        return {"critic_loss": critic_loss.mean().item(), "actor_loss": pol.mean().item()}
+        polyak_update(self.policies, self.policies_t, c.tau, active)
+        return {"critic_loss": critic_loss[active].mean().item(), "actor_loss": pol[active].mean().item()}

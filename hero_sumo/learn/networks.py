@@ -51,11 +51,36 @@ def random_shift(img: torch.Tensor, pad: int = 2) -> torch.Tensor:
     return out
 
 
+def softmax(x: torch.Tensor) -> torch.Tensor:
+    """Softmax over the last dimension. The same as F.softmax; written out because over a handful
+    of options (the last dimension is 4 here) PyTorch's CPU kernel is several times slower."""
+    e = (x - x.amax(-1, keepdim=True)).exp()
+    return e / e.sum(-1, keepdim=True)
+
+
+def log_softmax(x: torch.Tensor) -> torch.Tensor:
+    """log softmax over the last dimension (see :func:`softmax`)."""
+    z = x - x.amax(-1, keepdim=True)
+    return z - z.exp().sum(-1, keepdim=True).log()
+
+
+def adam(params, lr: float) -> torch.optim.Adam:
+    """Adam with PyTorch's fused CPU kernel where it has one (the same update, one kernel per step)."""
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError):  # pragma: no cover - older torch
+        return torch.optim.Adam(params, lr=lr)
+
+
 @torch.no_grad()
-def polyak_update(net: nn.Module, target: nn.Module, tau: float) -> None:
-    """target <- tau * net + (1 - tau) * target."""
+def polyak_update(net: nn.Module, target: nn.Module, tau: float, members: torch.Tensor | None = None) -> None:
+    """target <- tau * net + (1 - tau) * target (for stacked parameters, only the given members)."""
     for p, tp in zip(net.parameters(), target.parameters(), strict=True):
-        tp.mul_(1.0 - tau).add_(p, alpha=tau)
+        if members is None or bool(members.all()):
+            tp.mul_(1.0 - tau).add_(p, alpha=tau)
+        else:
+            w = tau * members.to(p.dtype).view(-1, *([1] * (p.dim() - 1)))
+            tp.mul_(1.0 - w).add_(w * p)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -97,6 +122,38 @@ def clip_grad_norm_per_member_(params, max_norm: float) -> torch.Tensor:
     for p in params:
         p.grad.mul_(coef.view(-1, *([1] * (p.grad.dim() - 1))))
     return total
+
+
+class MemberAdam(torch.optim.Optimizer):
+    """Adam for stacked parameters (leading dim = member), each member with its own step count:
+    ``step(active)`` updates only the active members, so a member that starts learning later
+    is exactly a separate Adam started then (torch's Adam shares one step count per tensor)."""
+
+    def __init__(self, params, lr: float, betas=(0.9, 0.999), eps: float = 1e-8):
+        super().__init__(params, {"lr": lr, "betas": betas, "eps": eps})
+
+    @torch.no_grad()
+    def step(self, active: torch.Tensor | None = None):
+        for group in self.param_groups:
+            b1, b2 = group["betas"]
+            for p in group["params"]:
+                if p.grad is None:
+                    continue
+                st = self.state[p]
+                if not st:
+                    st["step"] = torch.zeros(p.shape[0])
+                    st["m"], st["v"] = torch.zeros_like(p), torch.zeros_like(p)
+                on = torch.ones(p.shape[0], dtype=torch.bool) if active is None else active.bool()
+                shape = (-1,) + (1,) * (p.dim() - 1)
+                st["step"] += on.float()
+                g = p.grad
+                mask = on.view(shape).to(p.dtype)
+                st["m"].mul_(1 - mask * (1 - b1)).add_(mask * (1 - b1) * g)
+                st["v"].mul_(1 - mask * (1 - b2)).add_(mask * (1 - b2) * g * g)
+                t = st["step"].clamp(min=1).view(shape)
+                bc1, bc2 = 1 - b1**t, 1 - b2**t
+                update = (st["m"] / bc1) / ((st["v"] / bc2).sqrt() + group["eps"])
+                p.sub_(mask * group["lr"] * update)
 
 
 def member_state(module: nn.Module, i: int) -> dict[str, torch.Tensor]:

@@ -19,13 +19,19 @@ FAILED_EPISODE = {"reward": float("nan"), "collision": False, "success": False, 
 
 def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teacher=None) -> tuple[dict, dict]:
     """One option-level episode. SMDP transitions go to ``learner.store`` when an agent's option
-    ends; the others' options seen at each decision go to ``learner.store_opponents``. With a
-    ``teacher(env) -> {agent: option}`` the teacher acts and its choices go to ``learner.store_demo``."""
+    ends (discounted by elapsed control steps, see SMDPAccumulator); the others' options seen at
+    each decision go to ``learner.store_opponents``. With a ``teacher(env) -> {agent: option}`` the
+    teacher acts and its choices go to ``learner.store_demo``.
+
+    A transition also records, at s', which of the others' options still run (``next_running``)
+    and which those are (``next_joint``): a centralised target keeps them instead of drawing new
+    ones for agents that are not deciding."""
     obs, infos = env.reset(seed=seed)
     agents = list(env.possible_agents)
     m = len(agents) - 1
-    gamma = learner.cfg.gamma
-    acc = {a: SMDPAccumulator(gamma) for a in agents}
+    per_decision = getattr(learner, "discount_unit", "option_duration") == "decision"
+    spo = 1 if per_decision else env.unwrapped.option_cfg.duration_steps
+    acc = {a: SMDPAccumulator(learner.cfg.gamma, spo) for a in agents}
     flat = {a: learner.featurize(obs[a]) for a in agents}
     running = {a: -1 for a in agents}
     losses: dict[str, list[float]] = {}
@@ -37,28 +43,32 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
                 learner.store_demo(a, flat[a], actions[a])
         else:
             actions = learner.act(flat, deciding, explore)
+        logp = getattr(learner, "last_logp", None) or {}  # the behaviour policy's, for on-policy learners
         running.update(actions)
         all_obs = np.concatenate([flat[b] for b in agents])  # centralised learners' state: everyone's latest view
         joint = np.array([running[b] for b in agents], np.int64)
         for a in deciding:
             others = [running[b] for b in agents if b != a]
-            acc[a].begin(flat[a], actions[a], onehots(others, m), {"all_obs": all_obs, "joint": joint})
+            acc[a].begin(flat[a], actions[a], onehots(others, m),
+                         {"all_obs": all_obs, "joint": joint, "logp": np.float32(logp.get(a, 0.0))})
             if train:
                 learner.store_opponents(a, flat[a], np.array(others, np.int64))
         obs, rew, term, trunc, infos = env.step(actions)
         ended = not env.agents
         terminated = any(term.values())
         for a in agents:
-            acc[a].add(rew[a])
+            acc[a].add(rew[a] if per_decision else infos[a]["step_rewards"])  # one step per decision, or per control step
             flat[a] = learner.featurize(obs[a])
-        all_next = {"all_next_obs": np.concatenate([flat[b] for b in agents])}
+        still = np.array([0.0 if infos[b]["needs_decision"] else 1.0 for b in agents], np.float32)
+        after = {"all_next_obs": np.concatenate([flat[b] for b in agents]), "next_running": still,
+                 "next_joint": np.array([running[b] if still[j] else -1 for j, b in enumerate(agents)], np.int64)}
         for a in agents:
             if ended or infos[a]["needs_decision"]:
-                tr = acc[a].close(flat[a], terminated, all_next)
+                tr = acc[a].close(flat[a], terminated, after)
                 if train:
                     learner.store(a, tr)
         if train:
-            if ended and hasattr(learner, "end_episode"):
+            if ended:
                 learner.end_episode()
             for k, v in learner.update().items():
                 losses.setdefault(k, []).append(v)
@@ -75,10 +85,25 @@ def make_learner(cfg: TrainConfig, env):
     algo_cls = ALGOS[cfg.algo][0]
     lcfg = learner_config(cfg)
     obs_dim = obs_dim_of(env.observation_space(env.possible_agents[0]), lcfg.lidar_sectors)
-    return algo_cls(env.possible_agents, obs_dim, lcfg, seed=cfg.seed)
+    learner = algo_cls(env.possible_agents, obs_dim, lcfg, seed=cfg.seed)
+    learner.budget_episodes = cfg.episodes  # what schedules over the run (IDQN's ε) are relative to
+    if cfg.discount_unit not in ("option_duration", "decision"):
+        raise ValueError(f"discount_unit must be 'option_duration' or 'decision', got {cfg.discount_unit!r}")
+    learner.discount_unit = cfg.discount_unit
+    return learner
 
 
-def option_env(scenario, skills_agent, cfg: TrainConfig, seed: int, **extra):
+def option_env(scenario, skills_agent, cfg: TrainConfig, seed: int, names: list[str] | None = None, **extra):
+    """The option-level env on the learned skills: the run's scenario mix when ``scenario`` is None
+    (cfg.scenario and cfg.mix, each episode drawing one), else that one scenario, its learners
+    matched by role to ``names`` (the agents a policy was trained as) when given."""
     from ..env import parallel_env
+    from ..wrappers import ScenarioMix, matched
 
-    return parallel_env(scenario, level="option", seed=seed, skills=LearnedSkills(skills_agent), **{**cfg.env, **extra})
+    def make(sc):
+        return parallel_env(sc, level="option", seed=seed, skills=LearnedSkills(skills_agent), **{**cfg.env, **extra})
+
+    if scenario is None:
+        return ScenarioMix([cfg.scenario, *cfg.mix], make, seed=seed) if cfg.mix else make(cfg.scenario)
+    env = make(scenario)
+    return matched(env, names) if names is not None else env

@@ -47,6 +47,14 @@ class _Recorder:
     def act(self, obs, deciding, explore):
         return self.learner.act(obs, deciding, explore)
 
+    @property
+    def last_logp(self):
+        return getattr(self.learner, "last_logp", None)
+
+    @property
+    def discount_unit(self):
+        return getattr(self.learner, "discount_unit", "option_duration")
+
     def store(self, agent, tr):
         self.records.append(("store", agent, tr))
 
@@ -104,7 +112,7 @@ def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
     torch.set_num_threads(1)
     from .sac import load_skills
 
-    env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
+    env = option_env(None, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
     learner = make_learner(cfg, env)
     rec = _Recorder(learner)
     state = {"steps": 0, "task": {}}
@@ -175,6 +183,13 @@ class _Worker:
         self.conn.close()
 
 
+class WorkersFailing(RuntimeError):
+    """Rollout workers died or hung on several episodes in a row: something is wrong with them, not with one episode."""
+
+
+MAX_FAILURES_IN_A_ROW = 3
+
+
 class RolloutCollector:
     """N rollout worker processes feeding one learner in a fixed order (see the module docstring).
 
@@ -189,6 +204,7 @@ class RolloutCollector:
         self.ctx = mp.get_context("spawn")
         self.workers = [self._spawn(w) for w in range(self.n)]
         self.restarts = 0
+        self.failures_in_a_row = 0
         self.sent: dict[int, bytes] = {}  # in-flight episode -> the weights it was dispatched with
         self.faults: dict[int, dict] = {}  # test hooks: episode -> {"crash_after" | "hang_after": steps}
 
@@ -230,6 +246,10 @@ class RolloutCollector:
             except queue.Empty:
                 kind, ep, records, payload = "hung", episode, None, None
             if kind in ("dead", "hung"):
+                self.failures_in_a_row += 1
+                if self.failures_in_a_row >= MAX_FAILURES_IN_A_ROW:
+                    raise WorkersFailing(f"rollout workers failed {self.failures_in_a_row} episodes in a row (the last: "
+                                         f"episode {episode}, worker {w} {kind}); run with --workers 0 to see the error")
                 self._replace(w)
                 result = dict(FAILED_EPISODE)
                 break
@@ -238,6 +258,7 @@ class RolloutCollector:
             apply_records(learner, records, losses)
             if kind == "episode":
                 result = payload
+                self.failures_in_a_row = 0
         self.sent.pop(episode, None)
         self._dispatch(episode + self.n, snapshot(learner))
         return result, {k: float(np.mean(v)) for k, v in losses.items()}
@@ -320,7 +341,7 @@ class _RayWorker:
         torch.set_num_threads(1)
         from .sac import load_skills
 
-        self.env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
+        self.env = option_env(None, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
         self.learner = make_learner(cfg, self.env)
         self.rec = _Recorder(self.learner)
 
@@ -339,7 +360,7 @@ def _validation_main(conn, cfg, skills_path: str) -> None:
     torch.set_num_threads(1)
     from .sac import load_skills
 
-    env = option_env(cfg.scenario, load_skills(skills_path), cfg, seed=VAL_SEED0, lidar_threads=1)
+    env = option_env(None, load_skills(skills_path), cfg, seed=VAL_SEED0, lidar_threads=1)
     learner = make_learner(cfg, env)
     try:
         while True:
