@@ -101,6 +101,7 @@ class CoSim:
         self.learners: dict[str, LearnerState] = {}
         self._bullet_poses: dict[str, tuple[float, float, float]] = {}
         self.sumo_state: SumoState | None = None  # the last state SUMO reported
+        self.camera_offsets: dict[str, tuple[float, float, float]] = {}  # (ahead, left, yaw) of a camera off its mount
 
     # -- the loop ---------------------------------------------------------------------------
     def reset(self, seed: int | None = None, starts: dict[str, tuple[float, float, float, float]] | None = None):
@@ -166,12 +167,21 @@ class CoSim:
         """First-person RGB images of the given learners, all from one snapshot of the scene."""
         if not ids:
             return {}
-        poses = [self._bullet_poses[v] for v in ids]
+        poses = [self._camera_pose(v) for v in ids]
         if self.camera_renderer == "tiny":
             return {v: self.camera.render(p) for v, p in zip(ids, poses, strict=True)}
         own = [self.world.robots[v].body for v in ids]
         images = self.raster.render_many(poses, self.world.visual_snapshot(), own)
         return dict(zip(ids, images, strict=True))
+
+    def _camera_pose(self, vid: str) -> tuple[float, float, float]:
+        x, y, yaw = self._bullet_poses[vid]
+        off = self.camera_offsets.get(vid)
+        if off is None:
+            return x, y, yaw
+        ahead, left, dyaw = off
+        c, s = math.cos(yaw), math.sin(yaw)
+        return x + ahead * c - left * s, y + ahead * s + left * c, yaw + dyaw
 
     def close(self) -> None:
         self.sumo.close()

@@ -31,6 +31,7 @@ from . import options as opt
 from .controllers import ScriptedSkills
 from .cosim import CoSim
 from .options import N_OPTIONS, Option, OptionConfig, OptionState
+from .randomisation import Randomisation, Randomiser
 from .rewards import (
     EpisodeStats,
     RewardConfig,
@@ -79,6 +80,19 @@ class EnvConfig:
     render_width: int = 960
     render_lidar: bool = True
     render_cameras: bool = True
+    clip_commands: bool = True  # skill level: clip (v, ω) to the running option's bounds (False: pass through,
+    #                             for a controller that runs its own options, e.g. hero_sumo.deploy)
+    # domain randomisation (hero_sumo.randomisation), all off by default
+    camera_noise: float = 0.0  # std of per-pixel Gaussian noise, 0..255 levels
+    camera_brightness: float = 0.0  # per episode and robot, images scaled by 1 + U(-b, b)
+    camera_pose_offset: float = 0.0  # per episode and robot: camera yaw off by U(-a, a) rad, mount by U(-a/5, a/5) m
+    lidar_noise: float = 0.0  # std of range noise on what a ray hits, metres
+    lidar_dropout: float = 0.0  # probability that a ray returns nothing
+    actuation_latency: int = 0  # control steps between a command and its effect
+    wheel_speed_noise: float = 0.0  # std of multiplicative noise on each wheel's speed, every step
+    mass_scale: tuple[float, float] = (1.0, 1.0)  # chassis mass x U(lo, hi), per episode and robot
+    wheel_friction: tuple[float, float] = (1.0, 1.0)  # wheels' lateral friction U(lo, hi), per episode and robot
+    wheel_radius_scale: tuple[float, float] = (1.0, 1.0)  # each wheel's effective radius x U(lo, hi), per episode
 
     @property
     def reward(self) -> RewardConfig:
@@ -93,13 +107,18 @@ def make_config(**kwargs) -> EnvConfig:
         raise TypeError(f"unknown env option(s) {', '.join(unknown)}; valid: {', '.join(sorted(names))}")
     if "skill_options" in kwargs:
         kwargs["skill_options"] = tuple(int(o) for o in kwargs["skill_options"])
+    for key in ("mass_scale", "wheel_friction", "wheel_radius_scale"):
+        if key in kwargs:
+            kwargs[key] = tuple(float(v) for v in kwargs[key])
     if "skill_sensors" in kwargs:
         sensors = kwargs["skill_sensors"]
         kwargs["skill_sensors"] = tuple([sensors] if isinstance(sensors, str) else sensors)
         bad = sorted(set(kwargs["skill_sensors"]) - {"camera", "lidar"})
         if bad:
             raise ValueError(f"skill_sensors may hold 'camera' and 'lidar', got {', '.join(map(repr, bad))}")
-    return EnvConfig(**kwargs)
+    cfg = EnvConfig(**kwargs)
+    Randomisation.from_config(cfg)  # validates the randomisation knobs
+    return cfg
 
 
 @dataclass
@@ -142,6 +161,8 @@ class HeroParallelEnv(ParallelEnv):
         self.max_steps = max(1, round(self.cfg.time_limit / self.dt))
         self.n_lanes = max(len(v) for e, v in self.geometry.edges.items() if not v[0].internal)
         self.skills = skills if skills is not None else ScriptedSkills(self.geometry, keep_lane_literal=self.cfg.keep_lane_literal)
+        dr = Randomisation.from_config(self.cfg)
+        self.randomiser = Randomiser(dr, self.possible_agents) if dr.enabled else None
         self.cosim: CoSim | None = None
         self.frame_callback = None  # called with the env after every control step (videos)
         self._renderer = None
@@ -215,6 +236,9 @@ class HeroParallelEnv(ParallelEnv):
                 o = given.get(a) if isinstance(given, dict) else given
                 o = self.rng.choice(self.cfg.skill_options) if o is None else o
                 self.option_states[a] = self._begin(a, Option(int(o)))
+        if self.randomiser is not None:  # drawn last: the starts are those of the same seed without it
+            self.randomiser.reset(int(self.rng.integers(2**63 - 1)), self.cosim.world)
+            self.cosim.camera_offsets = self.randomiser.camera_offsets
         infos = {a: self._info(a, 0, {}) for a in self.agents}
         return self._observe(self.agents), infos
 
@@ -260,7 +284,7 @@ class HeroParallelEnv(ParallelEnv):
         cmds = {}
         for a in self.agents:
             v, omega = np.asarray(actions[a], dtype=float).reshape(2)
-            cmds[a] = opt.clip_to_bounds(self.option_states[a], float(v), float(omega))
+            cmds[a] = opt.clip_to_bounds(self.option_states[a], float(v), float(omega)) if self.cfg.clip_commands else (float(v), float(omega))
         _, r_l, terms, terminated, truncated = self._control_step(cmds)
         infos = {}
         for a in self.agents:
@@ -289,6 +313,11 @@ class HeroParallelEnv(ParallelEnv):
     # -- one control step -----------------------------------------------------------------------
     def _control_step(self, cmds):
         before = {a: (s.x, s.y) for a, s in self.cosim.learners.items()}
+        if self.randomiser is not None:
+            world = self.cosim.world
+            cmds = self.randomiser.delay(cmds, {a: world.robots[a].command for a in cmds})
+            for a in cmds:
+                world.robots[a].wheel_gain = self.randomiser.wheel_gains(a)
         learners = self.cosim.step(cmds)
         self.steps += 1
         collided = any(learners[a].collision for a in self.agents)
@@ -440,6 +469,9 @@ class HeroParallelEnv(ParallelEnv):
         ids = self.agents if ids is None else ids
         images = self.cosim.images(ids) if "camera" in sensors else {}
         scans = self.cosim.scan(ids) if "lidar" in sensors else {}
+        if self.randomiser is not None:
+            images = {a: self.randomiser.image(a, im) for a, im in images.items()}
+            scans = {a: self.randomiser.scan(sc, self.cfg.lidar_range) for a, sc in scans.items()}
         learners = self.cosim.learners
         obs = {}
         for a in ids:
@@ -458,6 +490,8 @@ class HeroParallelEnv(ParallelEnv):
         if self.level == "skill":
             return self._skill_observations(self.agents, self.cfg.skill_sensors)
         scans = self.cosim.scan(fresh)
+        if self.randomiser is not None:
+            scans = {a: self.randomiser.scan(sc, self.cfg.lidar_range) for a, sc in scans.items()}
         learners = self.cosim.learners
         obs = {}
         for a in self.agents:

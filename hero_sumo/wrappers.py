@@ -1,5 +1,6 @@
-"""Environments made of the HERO env: several scenarios in one (each episode draws one), and the
-same learners under other names (a policy trained on one scenario, run on another).
+"""Environments made of the HERO env: several scenarios in one (each episode draws one), the
+same learners under other names (a policy trained on one scenario, run on another), and flat
+Box observations for the MARL tools that need them (SuperSuit, vector-env adapters).
 
 Both are ``pettingzoo.ParallelEnv``s; ``unwrapped`` is the HERO env running the current episode.
 """
@@ -7,6 +8,7 @@ Both are ``pettingzoo.ParallelEnv``s; ``unwrapped`` is the HERO env running the 
 from __future__ import annotations
 
 import numpy as np
+from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from .scenario import Scenario, ScenarioError, load_scenario
@@ -137,3 +139,107 @@ class ScenarioMix(ParallelEnv):
         for env in self.envs:
             if env is not None:
                 env.close()
+
+
+class FlattenObservations(ParallelEnv):
+    """Each agent's Dict observation as one flat float32 Box (the keys in sorted order), for tools
+    that take Box spaces only (SuperSuit's wrappers, vector-env adapters). ``keys`` gives the
+    layout: ``[(key, start, stop), ...]``."""
+
+    def __init__(self, env):
+        self.env = env
+        self.metadata, self.render_mode = env.metadata, env.render_mode
+        self.possible_agents = list(env.possible_agents)
+        self._spaces = {}
+        for a in env.possible_agents:
+            sp = env.observation_space(a)
+            lo = np.concatenate([np.broadcast_to(sp[k].low, sp[k].shape).ravel() for k in sorted(sp.spaces)])
+            hi = np.concatenate([np.broadcast_to(sp[k].high, sp[k].shape).ravel() for k in sorted(sp.spaces)])
+            self._spaces[a] = spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
+        first = env.observation_space(env.possible_agents[0])
+        self.keys, start = [], 0
+        for k in sorted(first.spaces):
+            n = int(np.prod(first[k].shape))
+            self.keys.append((k, start, start + n))
+            start += n
+
+    @property
+    def agents(self):
+        return self.env.agents
+
+    @property
+    def unwrapped(self):
+        return self.env.unwrapped
+
+    def observation_space(self, agent):
+        return self._spaces[agent]
+
+    def action_space(self, agent):
+        return self.env.action_space(agent)
+
+    @staticmethod
+    def _flat(obs):
+        return {a: np.concatenate([np.asarray(o[k], np.float32).ravel() for k in sorted(o)]) for a, o in obs.items()}
+
+    def reset(self, seed=None, options=None):
+        obs, infos = self.env.reset(seed=seed, options=options)
+        return self._flat(obs), infos
+
+    def step(self, actions):
+        obs, rew, term, trunc, infos = self.env.step(actions)
+        return self._flat(obs), rew, term, trunc, infos
+
+    def render(self):
+        return self.env.render()
+
+    def close(self):
+        self.env.close()
+
+
+class NumericInfos(ParallelEnv):
+    """Each agent's infos reduced to a fixed set of numbers (``KEYS``), the same at reset and at
+    every step: what TorchRL's PettingZooWrapper turns into tensor specs. The episode's summary,
+    when the episode ends, goes to ``last_episode``."""
+
+    KEYS = ("x", "y", "yaw", "speed", "lane_index", "lane_offset", "collision", "off_road", "option", "needs_decision",
+            "steps", "time", "merger")
+
+    def __init__(self, env):
+        self.env = env
+        self.metadata, self.render_mode = env.metadata, env.render_mode
+        self.possible_agents = list(env.possible_agents)
+        self.last_episode: dict | None = None
+
+    @property
+    def agents(self):
+        return self.env.agents
+
+    @property
+    def unwrapped(self):
+        return self.env.unwrapped
+
+    def observation_space(self, agent):
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent):
+        return self.env.action_space(agent)
+
+    def _numbers(self, infos):
+        for i in infos.values():
+            if "episode" in i:
+                self.last_episode = i["episode"]
+        return {a: {k: np.float32(i.get(k, 0.0)) for k in self.KEYS} for a, i in infos.items()}
+
+    def reset(self, seed=None, options=None):
+        obs, infos = self.env.reset(seed=seed, options=options)
+        return obs, self._numbers(infos)
+
+    def step(self, actions):
+        obs, rew, term, trunc, infos = self.env.step(actions)
+        return obs, rew, term, trunc, self._numbers(infos)
+
+    def render(self):
+        return self.env.render()
+
+    def close(self):
+        self.env.close()

@@ -33,7 +33,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from ..options import BOUNDS, N_OPTIONS, Option
+from ..options import BOUNDS, N_OPTIONS, Option, clip_to_bounds
 from .buffers import ReplayBuffer
 from .networks import ConvEncoder, mlp, polyak_update, random_shift
 
@@ -324,7 +324,7 @@ class LearnedSkills:
         out = {}
         for a, act in zip(agents, actions, strict=True):
             o = option_states[a]
-            out[a] = to_command(act, int(o.option), o.direction)
+            out[a] = clip_to_bounds(o, *to_command(act, int(o.option), o.direction))  # keep lane holds its speed
         return out
 
 

@@ -10,6 +10,7 @@ from .._bullet import pybullet
 from .kinematics import RobotSpec, wheel_speeds
 
 _TEMPLATE = Path(__file__).with_name("robot.urdf.in")
+WHEEL_FRICTION = 1.0  # the wheels' lateral friction (rubber on the mat)
 
 
 def robot_urdf(spec: RobotSpec, color: tuple[float, float, float] = (0.0, 0.6, 1.0)) -> str:
@@ -48,10 +49,23 @@ class DiffDriveRobot:
         joints = {client.getJointInfo(self.body, j)[1].decode(): j for j in range(client.getNumJoints(self.body))}
         self.left, self.right, caster = joints["left_wheel_joint"], joints["right_wheel_joint"], joints["caster_joint"]
         for j in (self.left, self.right):
-            client.changeDynamics(self.body, j, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0)
+            client.changeDynamics(self.body, j, lateralFriction=WHEEL_FRICTION, rollingFriction=0.0, spinningFriction=0.0)
         client.changeDynamics(self.body, caster, lateralFriction=0.0, rollingFriction=0.0, spinningFriction=0.0)
         client.changeDynamics(self.body, -1, lateralFriction=0.5, linearDamping=0.0, angularDamping=0.0)
+        self.nominal_mass = client.getDynamicsInfo(self.body, -1)[0]
         self.command = (0.0, 0.0)
+        self.wheel_gain = (1.0, 1.0)  # factors on the commanded wheel speeds (domain randomisation: radius, noise)
+
+    def set_dynamics(self, mass_scale: float = 1.0, wheel_friction: float = WHEEL_FRICTION) -> None:
+        """The chassis mass (x ``mass_scale`` of the URDF's) and the wheels' lateral friction."""
+        self.client.changeDynamics(self.body, -1, mass=self.nominal_mass * mass_scale)
+        for j in (self.left, self.right):
+            self.client.changeDynamics(self.body, j, lateralFriction=wheel_friction)
+
+    def dynamics(self) -> tuple[float, float]:
+        """(chassis mass kg, left wheel's lateral friction) as Bullet has them now."""
+        c = self.client
+        return c.getDynamicsInfo(self.body, -1)[0], c.getDynamicsInfo(self.body, self.left)[1]
 
     def place(self, x: float, y: float, yaw: float, speed: float = 0.0) -> None:
         """Put the robot on the ground at (x, y, yaw), rolling straight ahead at ``speed``."""
@@ -66,6 +80,7 @@ class DiffDriveRobot:
     def set_command(self, v: float, omega: float) -> None:
         """Drive the wheel motors toward the wheel speeds of (v, ω)."""
         left, right = wheel_speeds(v, omega, self.spec)
+        left, right = left * self.wheel_gain[0], right * self.wheel_gain[1]
         torque = self.spec.limits.wheel_torque_max
         pybullet.setJointMotorControlArray(
             self.body, [self.left, self.right], pybullet.VELOCITY_CONTROL,
