@@ -6,7 +6,7 @@ SUMO_BIN = $(shell $(BIN)/python -c "import sumo, os; print(os.path.join(sumo.SU
 SCENARIO ?= scenarios/merge.sumocfg
 TRAIN_ARGS ?=
 
-.PHONY: venv train test bench networks lint clean
+.PHONY: venv train test test-fast bench networks lint clean
 
 $(BIN)/.installed: pyproject.toml constraints-cpu.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -21,6 +21,10 @@ train: venv
 
 test: venv
 	$(BIN)/python -m pytest -q
+
+# the edit-test loop: everything but the long end-to-end runs (about two minutes on 2 cores)
+test-fast: venv
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: venv
 	$(BIN)/python -m hero_sumo.bench $(SCENARIO)

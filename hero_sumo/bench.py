@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "merge.sumocfg"
+DEFAULT_SCENARIO = "merge"  # the shipped scenario of that name
 
 
 SENSORS = {"none": (), "lidar": ("lidar",), "camera": ("camera",), "both": ("camera", "lidar")}
@@ -95,7 +95,7 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
     }
 
 
-DEFAULT_SKILLS = Path(__file__).resolve().parents[1] / "results" / "merge" / "hero-s0" / "skills.pt"
+DEFAULT_SKILLS = Path(__file__).resolve().parents[1] / "results" / "merge" / "skills" / "set-0" / "skills.pt"  # in a checkout
 
 
 def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 30, warmup: int = 20, workers: int = 1,
@@ -103,10 +103,11 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
     """Stage 2 on frozen skills: control steps per wall second with the learner's updates included,
     against the option-level env alone (same skills and sensors, random options), in one run.
 
-    Three passes over the same episodes (``warmup`` untimed ones fill the replay buffers so that
-    updates run, then ``episodes`` timed ones): the env alone; training in this process with every
-    part timed (simulation, skill inference, learner updates, the rest); training as ``train`` runs
-    it, ``workers`` rollout processes stepping while this process learns."""
+    Episodes 1, 2, ... until the replay buffers hold enough for updates to run, ``warmup`` more,
+    then ``episodes`` timed ones, in three passes: the env alone (on the timed episodes' seeds);
+    training in this process with every part timed (simulation, skill inference, learner updates,
+    the rest); training as ``train`` runs it, ``workers`` rollout processes stepping while this
+    process learns."""
     import torch
 
     from .learn.config import episode_seed, make_config
@@ -117,24 +118,13 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
     torch.set_num_threads(1)
     skills = Path(skills)
     if not skills.is_file():
-        raise FileNotFoundError(f"{skills}: skills file not found; pass --skills RUN_DIR/skills.pt")
-    cfg = make_config(str(scenario), "default", algo=algo, episodes=warmup + episodes, skills_file=str(skills), seed=seed,
-                      workers=workers)
+        raise FileNotFoundError(f"{skills}: skills file not found (the committed ones are in a source checkout); "
+                                "pass --skills RUN_DIR/skills.pt")
+    cfg = make_config(str(scenario), "default", algo=algo, episodes=10**6, skills_file=str(skills), seed=seed, workers=workers)
     agent = load_skills(skills)
-    timed = range(warmup + 1, warmup + episodes + 1)
+    env = option_env(None, agent, cfg, seed=seed)
 
-    # 1. the env alone
-    env = option_env(cfg.scenario, agent, cfg, seed=seed)
-    rng = np.random.default_rng(seed)
-    steps, t0 = 0, time.perf_counter()
-    for ep in timed:
-        _, infos = env.reset(seed=episode_seed(seed, ep))
-        while env.agents:
-            _, _, _, _, infos = env.step({a: int(rng.integers(4)) for a in env.agents if infos[a]["needs_decision"]})
-            steps += next(iter(infos.values()))["steps"]
-    env_rate = steps / (time.perf_counter() - t0)
-
-    # 2. training in this process, every part timed
+    # training in this process: warm up until updates run, then time every part
     spent = {"skills": 0.0, "env": 0.0, "updates": 0.0}
 
     def timed_call(name, fn):
@@ -147,24 +137,40 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
         return call
 
     learner = make_learner(cfg, env)
-    for ep in range(1, warmup + 1):
+    ep = 0
+    while True:
+        ep += 1
+        if run_episode(env, learner, episode_seed(seed, ep), explore=True, train=True)[1] or ep >= 2000:
+            break
+    first = ep + warmup + 1  # the first timed episode
+    for ep in range(ep + 1, first):  # noqa: B020 - the warm-up goes on from where it stopped
         run_episode(env, learner, episode_seed(seed, ep), explore=True, train=True)
-    env.skills.act = timed_call("skills", env.skills.act)
-    env.step = timed_call("env", env.step)
+    timed = range(first, first + episodes)
+    real = env.skills.act, env.step, learner.update
+    env.skills.act, env.step = timed_call("skills", env.skills.act), timed_call("env", env.step)
     learner.update = timed_call("updates", learner.update)
     steps, t0 = 0, time.perf_counter()
     for ep in timed:
         steps += run_episode(env, learner, episode_seed(seed, ep), explore=True, train=True)[0]["length"]
     serial_s = time.perf_counter() - t0
-    env.close()
+    env.skills.act, env.step = real[0], real[1]
     split = {"simulation": spent["env"] - spent["skills"], "skill inference": spent["skills"],
              "learner updates": spent["updates"]}
     split["other"] = max(0.0, serial_s - sum(split.values()))
 
-    # 3. training as `train` runs it: rollout workers step while this process learns
-    probe = option_env(cfg.scenario, agent, cfg, seed=seed)
-    learner = make_learner(cfg, probe)
-    probe.close()
+    # the env alone, on the timed episodes
+    rng = np.random.default_rng(seed)
+    env_steps, t0 = 0, time.perf_counter()
+    for ep in timed:
+        _, infos = env.reset(seed=episode_seed(seed, ep))
+        while env.agents:
+            _, _, _, _, infos = env.step({a: int(rng.integers(4)) for a in env.agents if infos[a]["needs_decision"]})
+            env_steps += next(iter(infos.values()))["steps"]
+    env_rate = env_steps / (time.perf_counter() - t0)
+
+    # training as `train` runs it: rollout workers step while this process learns
+    learner = make_learner(cfg, env)
+    env.close()
     updates = {"s": 0.0}
     real_update = learner.update
 
@@ -179,7 +185,7 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
     collector = RolloutCollector(cfg, skills, max(workers, 1))
     try:
         collector.start(learner, 1)
-        for ep in range(1, warmup + 1):
+        for ep in range(1, first):
             collector.next_episode(learner, ep)
         updates["s"], par_steps, t0 = 0.0, 0, time.perf_counter()
         for ep in timed:
@@ -194,8 +200,8 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
         "train_steps_per_s_in_process": steps / serial_s,
         "split_ms_per_step": {k: v / steps * 1e3 for k, v in split.items()},
         "learner_busy": updates["s"] / par_s,
-        "config": {"scenario": str(scenario), "algo": algo, "episodes": episodes, "warmup": warmup, "workers": max(workers, 1),
-                   "control_steps": par_steps, "skills": str(skills)},
+        "config": {"scenario": str(scenario), "algo": algo, "episodes": episodes, "first_timed_episode": first,
+                   "workers": max(workers, 1), "control_steps": par_steps, "skills": str(skills)},
     }
 
 
@@ -243,7 +249,7 @@ def reset_times(scenario=DEFAULT_SCENARIO, repeats: int = 20) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m hero_sumo.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO))
+    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="a .sumocfg, or a shipped scenario's name (default merge)")
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1, help="also measure N worker processes at once against one")
@@ -252,16 +258,17 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="print only the JSON line")
     p.add_argument("--train", action="store_true", help="time stage 2 (training on frozen skills) instead")
     p.add_argument("--algo", default="hero", help="--train: the learner (default hero)")
-    p.add_argument("--episodes", type=int, default=30, help="--train: timed episodes (after 20 that fill the buffers)")
+    p.add_argument("--episodes", type=int, default=30, help="--train: timed episodes")
+    p.add_argument("--warmup", type=int, default=20, help="--train: untimed episodes after updates start")
     p.add_argument("--skills", default=str(DEFAULT_SKILLS), help="--train: the frozen skills (default the committed ones)")
     args = p.parse_args(argv)
     from .scenario import ScenarioError
 
     if args.train:
         try:
-            r = train_bench(args.scenario, algo=args.algo, episodes=args.episodes, workers=max(args.workers, 1),
-                            skills=args.skills, seed=args.seed)
-        except (ScenarioError, FileNotFoundError) as exc:
+            r = train_bench(args.scenario, algo=args.algo, episodes=args.episodes, warmup=args.warmup,
+                            workers=max(args.workers, 1), skills=args.skills, seed=args.seed)
+        except (ScenarioError, FileNotFoundError, RuntimeError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         if not args.json:

@@ -1,76 +1,198 @@
-"""python -m hero_sumo.compare RUN_DIR [RUN_DIR ...] [--out DIR]
-python -m hero_sumo.compare --train SCENARIO --seeds 3 --out results/merge [--algos ...] [--parallel 2]
-python -m hero_sumo.compare ... --readme README.md   # also rewrite the README's results table
+"""python -m hero_sumo.compare RUN_DIR [RUN_DIR ...] [--out DIR] [--readme README.md]
+python -m hero_sumo.compare --train SCENARIO --seeds 10 --out results/merge [--algos ...] [--parallel 2]
+python -m hero_sumo.compare --tune SCENARIO --out results/merge [--algos ...]
 
-The paper's comparison: runs grouped by algorithm, each metric as mean ± 95% CI over seeds
-(Student t), the rule policy on the same skills as a reference row. Writes table.md,
-summary.json ({"algos": {name: {metric: {"mean", "ci95"}, "seeds": [...]}}}), comparison.png
-and curves.png. ``--train`` first trains one set of skills and every (algorithm, seed) run on
-them, skipping runs already complete in --out, so it can be stopped and restarted.
+The paper's comparison, with the statistics of Agarwal et al. (2021, ``rliable``): per method and
+metric the interquartile mean (IQM) and the mean, each with a stratified-bootstrap 95% interval
+(a rate's interval stays within [0, 1]); the fraction of runs that learn (greedy success >= 0.8);
+the same for the last checkpoint; the probability that HERO improves on each other method (on
+success); performance profiles. The rule policy on each set of skills is the reference row.
+
+Writes summary.json, table.md, comparison.png (IQM with intervals, per-seed dots), profiles.png
+and curves.png. ``--train`` trains the sets of skills (stage-2 seed s uses skills s mod
+--skill-sets), then every (method, seed) run with the values ``--tune`` chose (tuning.json),
+skipping runs already complete in --out, so it can be stopped and restarted. ``--tune`` runs the
+same small grid for every method on tuning seeds that are never reported (see ``TUNING``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import os
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-METRICS = ["collision_rate", "success_rate", "mean_speed", "mean_episode_reward"]
-LABELS = {"collision_rate": "collision rate", "success_rate": "success rate", "mean_speed": "mean speed (m/s)",
-          "mean_episode_reward": "mean episode reward"}
-T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
-ALGO_ORDER = ["hero", "hero-noom", "idqn", "coma", "maddpg", "maac", "rule"]
+METRICS = ["success_rate", "collision_rate", "off_road_rate", "mean_speed", "mean_episode_reward"]
+RATES = {"success_rate", "collision_rate", "off_road_rate"}
+LABELS = {"success_rate": "success", "collision_rate": "collision", "off_road_rate": "off road",
+          "mean_speed": "mean speed (m/s)", "mean_episode_reward": "episode reward"}
+METHODS = ["hero", "hero-noom", "hero-noom-actor", "hero-noom-target", "idqn", "coma", "maddpg", "maac", "mappo"]
+ALGO_ORDER = [*METHODS, "rule"]
+LEARNED = 0.8  # a run "learns" when its greedy success rate reaches this
+REPS = 2000  # bootstrap resamples
+REPORT_SEED0 = 0  # reporting seeds: 0, 1, ...; tuning seeds start far away and are never reported
+TUNING_SEED0 = 1000
+
+# The same grid for every method (coordinate search): the learning rate(s) over LR_GRID with the
+# method's knob at its default, then the knob's alternative at the best learning rate. The knob is
+# the one its reference tunes. HERO's ablations take HERO's values. HERO's opponent-model lr (0.01,
+# the paper's) is not tuned.
+LR_GRID = [3e-4, 1e-3, 3e-3]
+TUNING = {
+    "hero": {"lr": ["actor_lr", "critic_lr"], "knob": ("entropy_coef", 0.3, 0.1)},
+    "idqn": {"lr": ["lr"], "knob": ("eps_decay_fraction", 0.5, 0.25)},
+    "coma": {"lr": ["lr"], "knob": ("td_lambda", 0.8, 0.95)},
+    "maddpg": {"lr": ["lr"], "knob": ("gumbel_temperature", 1.0, 0.5)},
+    "maac": {"lr": ["critic_lr", "pi_lr"], "knob": ("reward_scale", 100.0, 10.0)},
+    "mappo": {"lr": ["lr"], "knob": ("entropy_coef", 0.01, 0.05)},
+}
 
 
-def mean_ci(values: list[float]) -> dict:
-    v = np.asarray(values, float)
-    if len(v) < 2:
-        return {"mean": float(v.mean()) if len(v) else float("nan"), "ci95": None}
-    return {"mean": float(v.mean()), "ci95": float(T975.get(len(v) - 1, 1.96) * v.std(ddof=1) / np.sqrt(len(v)))}
+def tuning_family(algo: str) -> str:
+    return "hero" if algo.startswith("hero") else algo
 
 
-def summarize(run_dirs: list[Path]) -> dict:
-    groups: dict[str, list[tuple[int, dict, Path]]] = {}
-    rule: list[tuple[int, dict]] = []
+# -- statistics -------------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _seeded(seed: int):
+    """A reproducible bootstrap: rliable's StratifiedBootstrap draws its resamples from numpy's global
+    generator (not from the RandomState it passes to arch), so seed that one for the call and
+    restore it after. Also silences arch's FutureWarning about that RandomState."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            yield np.random.RandomState(seed)
+    finally:
+        np.random.set_state(state)
+
+
+def _iqm(x: np.ndarray) -> float:
+    from scipy.stats import trim_mean
+
+    return float(trim_mean(x, 0.25, axis=None))
+
+
+def interval_stats(values, seed: int = 0) -> dict:
+    """IQM and mean of per-run scores, each with a 95% stratified-bootstrap (percentile) interval."""
+    from rliable import library as rly
+
+    v = np.asarray(values, float).reshape(-1, 1)
+    with _seeded(seed) as rs:
+        point, ci = rly.get_interval_estimates({"x": v}, lambda s: np.array([_iqm(s), float(np.mean(s))]), reps=REPS,
+                                               random_state=rs)
+    (iqm, mean), ((iqm_lo, mean_lo), (iqm_hi, mean_hi)) = point["x"], ci["x"]
+    return {"mean": float(mean), "ci95": [float(mean_lo), float(mean_hi)], "iqm": float(iqm),
+            "iqm_ci95": [float(iqm_lo), float(iqm_hi)]}
+
+
+def prob_improvement(x, y, seed: int = 0) -> dict:
+    """P(a run of X scores higher than a run of Y) + half the ties, with its bootstrap interval."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    pairs = {"x,y": (np.asarray(x, float).reshape(-1, 1), np.asarray(y, float).reshape(-1, 1))}
+    with _seeded(seed) as rs:
+        point, ci = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=REPS, random_state=rs)
+    lo, hi = np.ravel(ci["x,y"])
+    return {"p": float(np.ravel(point["x,y"])[0]), "ci95": [float(lo), float(hi)]}
+
+
+# -- reading runs ---------------------------------------------------------------------------------------
+
+
+def load_runs(run_dirs: list[Path]) -> dict[str, list[dict]]:
+    """Complete, evaluated runs grouped by method: seed, eval (best.pt), eval_last, dir."""
+    groups: dict[str, list[dict]] = {}
     for d in run_dirs:
         cfg = json.loads((d / "config.json").read_text())
         ev = json.loads((d / "eval.json").read_text())
-        groups.setdefault(cfg["algo"], []).append((cfg["seed"], ev, d))
-        if (d / "eval_rule.json").exists():
-            rule.append((cfg["seed"], json.loads((d / "eval_rule.json").read_text())))
-    out = {"algos": {}}
-    for algo, runs in groups.items():
-        out["algos"][algo] = {m: mean_ci([ev[m] for _, ev, _ in runs]) for m in METRICS}
-        out["algos"][algo]["seeds"] = sorted(s for s, _, _ in runs)
-        out["algos"][algo]["episodes"] = sorted({ev["episodes"] for _, ev, _ in runs})
-        out["algos"][algo]["runs"] = [str(d) for _, _, d in runs]
-    if rule:
-        first = {json.dumps(r, sort_keys=True): r for _, r in rule}  # identical skills give identical rows
-        rows = list(first.values())
-        out["algos"]["rule"] = {m: mean_ci([r[m] for r in rows]) for m in METRICS}
-        out["algos"]["rule"].update(seeds=[], episodes=sorted({r["episodes"] for r in rows}), runs=[])
+        if not ev.get("episodes"):
+            continue  # trained, not evaluated (a tuning run)
+        last = json.loads((d / "eval_last.json").read_text()) if (d / "eval_last.json").exists() else None
+        groups.setdefault(cfg["algo"], []).append({"seed": cfg["seed"], "eval": ev, "last": last, "dir": d,
+                                                   "skills": cfg.get("skills_file"),
+                                                   "stage2_s": ev.get("timings", {}).get("stage2_s")})
+    for runs in groups.values():
+        runs.sort(key=lambda r: r["seed"])
+    return groups
+
+
+def _block(rows: list[dict], seed: int) -> dict:
+    out = {}
+    for m in METRICS:
+        vals = [float(r[m]) for r in rows]
+        out[m] = {**interval_stats(vals, seed), "per_seed": vals}
+    out["learned_fraction"] = float(np.mean([r["success_rate"] >= LEARNED for r in rows]))
     return out
 
 
-def _fmt(x: dict, digits: int) -> str:
-    return f"{x['mean']:.{digits}f}" + (f" ± {x['ci95']:.{digits}f}" if x["ci95"] is not None else "")
+def summarize(run_dirs: list[Path], rule_rows: list[dict] | None = None) -> dict:
+    """summary.json: per method every metric's mean, ci95, iqm, iqm_ci95 and per-seed values (best
+    checkpoint; the last one under ``last``), seeds, learned_fraction; HERO's probability of
+    improvement over each other method on success."""
+    groups = load_runs(run_dirs)
+    out: dict = {"learned_threshold": LEARNED, "bootstrap_reps": REPS, "algos": {}, "prob_improvement": {}}
+    for algo, runs in groups.items():
+        entry = {"seeds": [r["seed"] for r in runs], **_block([r["eval"] for r in runs], seed=0),
+                 "episodes": sorted({r["eval"]["episodes"] for r in runs}), "runs": [str(r["dir"]) for r in runs],
+                 "checkpoint_episode": [r["eval"].get("checkpoint_episode") for r in runs],
+                 "stage2_s": [r["stage2_s"] for r in runs]}
+        lasts = [r["last"] for r in runs if r["last"] is not None]
+        if len(lasts) == len(runs):
+            entry["last"] = {"seeds": entry["seeds"], **_block(lasts, seed=1)}
+        out["algos"][algo] = entry
+    if rule_rows:
+        out["algos"]["rule"] = {"seeds": [r.get("skill_set", i) for i, r in enumerate(rule_rows)],
+                                "seeds_are": "skill sets", **_block(rule_rows, seed=0),
+                                "episodes": sorted({r["episodes"] for r in rule_rows}), "runs": []}
+    if "hero" in out["algos"]:
+        hero = out["algos"]["hero"]["success_rate"]["per_seed"]
+        for algo, entry in out["algos"].items():
+            if algo != "hero":
+                out["prob_improvement"][f"hero>{algo}"] = prob_improvement(hero, entry["success_rate"]["per_seed"])
+    return out
+
+
+# -- the table and the figures ----------------------------------------------------------------------
+
+
+def _order(algos) -> list[str]:
+    return sorted(algos, key=lambda a: ALGO_ORDER.index(a) if a in ALGO_ORDER else 99)
+
+
+def _ci(x: dict, key: str, digits: int) -> str:
+    lo, hi = x[key + "_ci95" if key == "iqm" else "ci95"]
+    return f"{x[key]:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def table(summary: dict) -> str:
-    head = "| method | seeds | " + " | ".join(LABELS[m] for m in METRICS) + " |"
-    lines = [head, "|" + "---|" * (len(METRICS) + 2)]
-    for algo in sorted(summary["algos"], key=lambda a: ALGO_ORDER.index(a) if a in ALGO_ORDER else 99):
+    head = ("| method | runs | success IQM [95% CI] | success mean [95% CI] | last ckpt: success IQM | learned (best / last) "
+            "| collision mean | off-road mean | speed (m/s) | episode reward | P(HERO > method) [95% CI] |")
+    lines = [head, "|" + "---|" * 11]
+    for algo in _order(summary["algos"]):
         s = summary["algos"][algo]
-        seeds = str(len(s["seeds"])) if s["seeds"] else "—"
-        cells = [_fmt(s[m], 4 if m == "mean_speed" else 3 if "rate" in m else 2) for m in METRICS]
-        lines.append(f"| {algo} | {seeds} | " + " | ".join(cells) + " |")
+        last = s.get("last")
+        p = summary["prob_improvement"].get(f"hero>{algo}")
+        cells = [algo, f"{len(s['seeds'])}" + (" skill sets" if s.get("seeds_are") else ""),
+                 _ci(s["success_rate"], "iqm", 2), _ci(s["success_rate"], "mean", 2),
+                 _ci(last["success_rate"], "iqm", 2) if last else "—",
+                 f"{s['learned_fraction']:.1f} / {last['learned_fraction']:.1f}" if last else f"{s['learned_fraction']:.1f}",
+                 _ci(s["collision_rate"], "mean", 2), _ci(s["off_road_rate"], "mean", 2),
+                 f"{s['mean_speed']['mean']:.3f}", f"{s['mean_episode_reward']['mean']:.1f}",
+                 f"{p['p']:.2f} [{p['ci95'][0]:.2f}, {p['ci95'][1]:.2f}]" if p else "—"]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -80,17 +202,42 @@ def plots(summary: dict, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    algos = sorted(summary["algos"], key=lambda a: ALGO_ORDER.index(a) if a in ALGO_ORDER else 99)
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(4 * len(METRICS), 3.2))
-    for ax, m in zip(axes, METRICS, strict=True):
-        means = [summary["algos"][a][m]["mean"] for a in algos]
-        errs = [summary["algos"][a][m]["ci95"] or 0.0 for a in algos]
-        ax.bar(range(len(algos)), means, yerr=errs, capsize=3, color=[f"C{i}" for i in range(len(algos))])
-        ax.set_xticks(range(len(algos)), algos, rotation=30, fontsize=8)
-        ax.set_title(LABELS[m])
+    algos = _order(summary["algos"])
+    shown = ["success_rate", "collision_rate", "mean_speed", "mean_episode_reward"]
+    fig, axes = plt.subplots(1, len(shown), figsize=(4.2 * len(shown), 0.45 * len(algos) + 1.4), sharey=True)
+    rng = np.random.default_rng(0)
+    for ax, m in zip(axes, shown, strict=True):
+        for i, a in enumerate(algos):
+            s = summary["algos"][a][m]
+            lo, hi = s["iqm_ci95"]
+            ax.plot([lo, hi], [i, i], color=f"C{i}", lw=6, alpha=0.35, solid_capstyle="butt")
+            ax.plot([s["iqm"]], [i], "|", color=f"C{i}", ms=14, mew=2)
+            ax.scatter(s["per_seed"], i + rng.uniform(-0.18, 0.18, len(s["per_seed"])), s=9, color="k", zorder=3)
+        ax.set_title(f"{LABELS[m]}: IQM, 95% CI, runs")
+        if m in RATES:
+            ax.set_xlim(-0.03, 1.03)
+    axes[0].set_yticks(range(len(algos)), algos)
+    axes[0].invert_yaxis()
     fig.tight_layout()
     fig.savefig(out / "comparison.png", dpi=100)
     plt.close(fig)
+
+    from rliable import library as rly
+    from rliable import plot_utils
+
+    taus = np.linspace(0.0, 1.0, 41)
+    scores = {a: np.asarray(summary["algos"][a]["success_rate"]["per_seed"]).reshape(-1, 1) for a in algos}
+    with _seeded(0):
+        profiles, cis = rly.create_performance_profile(scores, taus, reps=REPS)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis,
+                                         colors={a: f"C{i}" for i, a in enumerate(algos)},
+                                         xlabel=r"greedy success rate $\tau$", ylabel=r"fraction of runs with success > $\tau$",
+                                         ax=ax, legend=True)
+    fig.tight_layout()
+    fig.savefig(out / "profiles.png", dpi=100)
+    plt.close(fig)
+
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, a in enumerate(algos):
         curves = []
@@ -105,12 +252,13 @@ def plots(summary: dict, out: Path) -> None:
         n = min(len(c) for c in curves)
         c = np.stack([c[:n] for c in curves])
         x = np.arange(25, 25 + n)
-        ax.plot(x, c.mean(0), color=f"C{i}", label=f"{a} ({len(curves)} seeds)")
+        ax.plot(x, c.mean(0), color=f"C{i}", label=f"{a} ({len(curves)} runs)")
         if len(curves) > 1:
-            ax.fill_between(x, c.min(0), c.max(0), color=f"C{i}", alpha=0.2)
+            ax.fill_between(x, np.percentile(c, 25, 0), np.percentile(c, 75, 0), color=f"C{i}", alpha=0.15)
     ax.set_xlabel("training episode")
     ax.set_ylabel("merge success (rolling 25, exploring)")
-    ax.legend(fontsize=8)
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(out / "curves.png", dpi=100)
     plt.close(fig)
@@ -128,50 +276,267 @@ def update_readme(path: Path, summary: dict) -> None:
                          "around the results table; add them where the table goes")
     head, rest = text.split(README_BEGIN)
     _, tail = rest.split(README_END)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(f"{head}{README_BEGIN}\n{table(summary)}\n{README_END}{tail}")
+    _atomic_text(path, f"{head}{README_BEGIN}\n{table(summary)}\n{README_END}{tail}")
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
     os.replace(tmp, path)
 
 
-def write(run_dirs: list[Path], out: Path) -> dict:
+def rule_rows(out: Path, stem: str | None = None) -> list[dict]:
+    """The rule policy's evaluations, one per set of skills (OUT/skills/rule-K.json, or
+    rule-K_<stem>.json on another scenario)."""
+    rows = []
+    for f in sorted((out / "skills").glob("rule-*.json")):
+        k, _, where = f.stem[len("rule-"):].partition("_")
+        if (where or None) == stem:
+            rows.append({**json.loads(f.read_text()), "skill_set": int(k)})
+    return rows
+
+
+def transfer(run_dirs: list[Path], out: Path, stem: str) -> dict:
+    """Per method, the runs' evaluations on another scenario (RUN/eval_<stem>.json), as summarize."""
+    groups: dict[str, list[tuple[int, dict]]] = {}
+    for d in run_dirs:
+        f = d / f"eval_{stem}.json"
+        if f.exists():
+            cfg = json.loads((d / "config.json").read_text())
+            groups.setdefault(cfg["algo"], []).append((cfg["seed"], json.loads(f.read_text())))
+    res = {}
+    for algo, runs in groups.items():
+        runs.sort(key=lambda r: r[0])
+        res[algo] = {"seeds": [s for s, _ in runs], **_block([e for _, e in runs], seed=0),
+                     "episodes": sorted({e["episodes"] for _, e in runs})}
+    rows = rule_rows(out, stem)
+    if rows:
+        res["rule"] = {"seeds": [r["skill_set"] for r in rows], "seeds_are": "skill sets", **_block(rows, seed=0),
+                       "episodes": sorted({r["episodes"] for r in rows})}
+    return res
+
+
+def transfer_table(stem: str, res: dict) -> str:
+    lines = [f"On `{stem}` (not trained on):", "",
+             "| method | runs | success IQM [95% CI] | success mean [95% CI] | learned | collision mean | off-road mean |",
+             "|---|---|---|---|---|---|---|"]
+    for algo in _order(res):
+        s = res[algo]
+        lines.append(f"| {algo} | {len(s['seeds'])}{' skill sets' if s.get('seeds_are') else ''} | "
+                     f"{_ci(s['success_rate'], 'iqm', 2)} | {_ci(s['success_rate'], 'mean', 2)} | {s['learned_fraction']:.1f} | "
+                     f"{_ci(s['collision_rate'], 'mean', 2)} | {_ci(s['off_road_rate'], 'mean', 2)} |")
+    return "\n".join(lines)
+
+
+def write(run_dirs: list[Path], out: Path, eval_on: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    summary = summarize(run_dirs)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    (out / "table.md").write_text(table(summary) + "\n")
+    summary = summarize(run_dirs, rule_rows(out))
+    stems = [Path(sc).stem for sc in eval_on or []]
+    if stems:
+        summary["transfer"] = {stem: transfer(run_dirs, out, stem) for stem in stems}
+    if (out / "tuning.json").exists():
+        summary["tuning"] = json.loads((out / "tuning.json").read_text())["chosen"]
+    _atomic_text(out / "summary.json", json.dumps(summary, indent=2))
+    extra = "".join(f"\n\n{transfer_table(stem, res)}" for stem, res in summary.get("transfer", {}).items())
+    _atomic_text(out / "table.md", table(summary) + extra + "\n")
     plots(summary, out)
     return summary
 
 
-def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: int, episodes: int | None,
-              skills: Path | None = None) -> list[Path]:
-    """One shared set of skills (``skills``, else OUT/skills.pt, trained when missing), then every
-    (algorithm, seed) stage-2 run on them; complete runs are skipped."""
-    out.mkdir(parents=True, exist_ok=True)
-    skills = skills or out / "skills.pt"
-    if not skills.exists():
-        from .learn.config import make_config, skills_scenario_for
-        from .learn.sac import SACConfig, evaluate_skills, save_skills, train_skills
+# -- running the series ------------------------------------------------------------------------------
 
-        sc = skills_scenario_for(make_config(scenario))
-        agent = train_skills(sc, SACConfig(), seed=0)
-        save_skills(agent, skills, {"eval": evaluate_skills(sc, agent), "scenario": sc})
-    jobs = [(a, s, out / f"{a}-s{s}") for a in algos for s in range(seeds)]
-    todo = [j for j in jobs if not (j[2] / "eval.json").exists()]
-    running: list[subprocess.Popen] = []
-    for algo, seed, run_dir in todo:
-        while sum(p.poll() is None for p in running) >= parallel:
-            time.sleep(1.0)
-        cmd = [sys.executable, "-m", "hero_sumo.train", scenario, "--algo", algo, "--seed", str(seed), "--skills", str(skills),
-               "--run-dir", str(run_dir), "--no-progress"]
-        if (run_dir / "config.json").exists():
-            cmd.append("--resume")
-        if episodes is not None:
-            cmd += ["--episodes", str(episodes)]
-        print("start:", " ".join(cmd[2:]), flush=True)
-        running.append(subprocess.Popen(cmd))
-    for p in running:
-        p.wait()
-    return [d for _, _, d in jobs if (d / "eval.json").exists()]
+
+def skills_file(root: Path, k: int) -> Path:
+    """Set k of the skills under ``root`` (a comparison's OUT/skills, or another's with --skills-dir)."""
+    return root / f"set-{k}" / "skills.pt"
+
+
+def ensure_skills(scenario: str, out: Path, skill_sets: int, parallel: int = 2, eval_episodes: int = 100,
+                  extra: list[str] | None = None, root: Path | None = None, train_arg_env: list[str] | None = None) -> Path:
+    """The sets of skills under ``root`` (default OUT/skills): the missing ones are trained (set k:
+    ``train --skills-only --seed k``, stage 1 exactly as a full run does it) unless ``root`` is
+    another comparison's; then the rule policy is evaluated with each on ``scenario``
+    (OUT/skills/rule-K.json)."""
+    from .learn.config import EVAL_SEED0, make_config
+    from .learn.rollout import option_env
+    from .learn.sac import load_skills
+
+    own = root is None
+    root = out / "skills" if own else root
+    if own:
+        jobs = [([scenario, "--seed", str(k), "--skills-only", *(extra or [])], skills_file(root, k).parent) for k in range(skill_sets)]
+        _run_jobs(jobs, parallel, done=lambda d: (d / "skills_eval.json").exists() and (d / "skills.pt").exists())
+    missing = [str(skills_file(root, k)) for k in range(skill_sets) if not skills_file(root, k).exists()]
+    if missing:
+        raise FileNotFoundError(f"skills not found: {', '.join(missing)}")
+    cfg = make_config(scenario)
+    cfg.env = {**cfg.env, **_env_options(extra)}  # the runs' env: the rule row is measured on the same
+    (out / "skills").mkdir(parents=True, exist_ok=True)
+    for k in range(skill_sets):
+        rule = out / "skills" / f"rule-{k}.json"
+        if rule.exists() or eval_episodes == 0:
+            continue
+        from .controllers import RulePolicy
+        from .policies import run_episodes
+
+        env = option_env(scenario, load_skills(skills_file(root, k)), cfg, seed=EVAL_SEED0)
+        try:
+            metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + eval_episodes))
+        finally:
+            env.close()
+        _atomic_text(rule, json.dumps({"algo": "rule", "skills": str(skills_file(root, k)), **metrics}, indent=2))
+    return root
+
+
+def _env_options(extra: list[str] | None) -> dict:
+    from .train import parse_assignments
+
+    return parse_assignments([a.split("=", 1)[1] for a in (extra or []) if a.startswith("--env=")], "env")
+
+
+def _complete(run_dir: Path) -> bool:
+    return (run_dir / "eval.json").exists()
+
+
+def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete) -> None:
+    """Run ``python -m hero_sumo.train ARGS --run-dir DIR`` for every job not yet ``done``,
+    ``parallel`` at a time; an interrupted run resumes from its checkpoint."""
+    cmds = []
+    for args, run_dir in jobs:
+        if not done(run_dir):
+            cmd = ["hero_sumo.train", *args, "--run-dir", str(run_dir), "--no-progress"]
+            cmds.append((cmd + (["--resume"] if (run_dir / "config.json").exists() else []), run_dir.parent / f".{run_dir.name}.log"))
+    _run_commands(cmds, parallel)
+
+
+def _run_commands(cmds: list[tuple[list[str], Path]], parallel: int) -> None:
+    """``python -m ARGS`` for each (ARGS, LOG), ``parallel`` at a time, the output to LOG."""
+    running: list[tuple[subprocess.Popen, Path]] = []
+    for args, log_path in cmds:
+        while sum(p.poll() is None for p, _ in running) >= parallel:
+            time.sleep(2.0)
+        print("start:", " ".join(args), flush=True)
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(log_path, "a") as log:
+            running.append((subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT), log_path))
+    for p, log_path in running:
+        if p.wait() != 0:
+            print(f"failed (exit {p.returncode}): see {log_path}", flush=True)
+
+
+def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, parallel: int, episodes: int,
+                       skill_sets: int, skills_root: Path, extra: list[str] | None = None) -> None:
+    """Every run's best checkpoint on each of ``scenarios`` (RUN/eval_<stem>.json, learners matched
+    by role), and the rule policy there with each set of skills (OUT/skills/rule-K_<stem>.json)."""
+    from .learn.config import EVAL_SEED0, make_config
+    from .learn.rollout import option_env
+    from .learn.sac import load_skills
+
+    cmds = [(["hero_sumo.evaluate", str(d), "--scenario", sc, "--episodes", str(episodes)], d.parent / f".{d.name}.eval.log")
+            for sc in scenarios for d in run_dirs if not (d / f"eval_{Path(sc).stem}.json").exists()]
+    _run_commands(cmds, parallel)
+    for sc in scenarios:
+        cfg = make_config(sc)
+        cfg.env = {**cfg.env, **_env_options(extra)}
+        for k in range(skill_sets):
+            rule = out / "skills" / f"rule-{k}_{Path(sc).stem}.json"
+            if rule.exists() or not skills_file(skills_root, k).exists():
+                continue
+            from .controllers import RulePolicy
+            from .policies import run_episodes
+
+            env = option_env(sc, load_skills(skills_file(skills_root, k)), cfg, seed=EVAL_SEED0)
+            try:
+                metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
+            finally:
+                env.close()
+            _atomic_text(rule, json.dumps({"algo": "rule", "scenario": sc, **metrics}, indent=2))
+
+
+def chosen_values(path: Path, algo: str) -> dict:
+    """The learner values ``--tune`` chose (``path``: a tuning.json) for the method's family, else {}."""
+    if not path.exists():
+        return {}
+    return json.loads(path.read_text())["chosen"].get(tuning_family(algo), {})
+
+
+def _assign(values: dict) -> list[str]:
+    return [x for k, v in values.items() for x in ("--learner", f"{k}={json.dumps(v)}")]
+
+
+def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: int, episodes: int | None,
+              skill_sets: int = 3, extra: list[str] | None = None, eval_episodes: int = 100, skills_dir: Path | None = None,
+              tuning: Path | None = None) -> list[Path]:
+    """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced."""
+    out.mkdir(parents=True, exist_ok=True)
+    root = ensure_skills(scenario, out, skill_sets, parallel, eval_episodes, extra, root=skills_dir)
+    tuning = tuning or out / "tuning.json"
+    jobs = []
+    for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds):
+        for algo in algos:
+            args = [scenario, "--algo", algo, "--seed", str(seed), "--skills", str(skills_file(root, seed % skill_sets)),
+                    "--eval-episodes", str(eval_episodes), *_assign(chosen_values(tuning, algo)), *(extra or [])]
+            if episodes is not None:
+                args += ["--episodes", str(episodes)]
+            jobs.append((args, out / f"{algo}-s{seed}"))
+    _run_jobs(jobs, parallel)
+    return [d for _, d in jobs if (d / "eval.json").exists()]
+
+
+def tuning_score(run_dir: Path) -> float:
+    """Mean greedy validation success over the second half of the run's validations (-inf for a
+    run that did not finish)."""
+    if not (run_dir / "eval.json").exists():
+        return -float("inf")
+    with open(run_dir / "validation.csv", newline="") as fh:
+        vals = [float(r["val_success"]) for r in csv.DictReader(fh) if r["stage"] == "option"]
+    return float(np.mean(vals[len(vals) // 2:])) if vals else float("nan")
+
+
+def tune(scenario: str, out: Path, algos: list[str], parallel: int, episodes: int | None, tuning_seeds: int = 1,
+         extra: list[str] | None = None) -> dict:
+    """The coordinate search of ``TUNING`` for each method family, on skills set 0 and tuning seeds;
+    writes OUT/tuning.json with the grid, every run's score and the chosen values."""
+    root = ensure_skills(scenario, out, 1, parallel, 0, extra)
+    families = sorted({tuning_family(a) for a in algos}, key=ALGO_ORDER.index)
+    root = out / "tuning"
+    root.mkdir(parents=True, exist_ok=True)
+    record = {"lr_grid": LR_GRID, "knobs": {f: dict(zip(("key", "default", "alternative"), TUNING[f]["knob"], strict=True))
+                                            for f in families},
+              "lr_keys": {f: TUNING[f]["lr"] for f in families}, "seeds": list(range(TUNING_SEED0, TUNING_SEED0 + tuning_seeds)),
+              "score": "mean greedy validation success over the second half of a run's validations (validation seeds)",
+              "skills": str(skills_file(root, 0)), "runs": {}, "chosen": {}}
+
+    def run_dir(fam, values, seed):
+        tag = "-".join(f"{k}{v:g}" for k, v in sorted(values.items()))
+        return root / f"{fam}-{tag}-s{seed}"
+
+    def jobs_for(fam, grid):
+        jobs = []
+        for values in grid:
+            for seed in record["seeds"]:
+                args = [scenario, "--algo", fam, "--seed", str(seed), "--skills", record["skills"], "--eval-episodes", "0",
+                        *_assign(values), *(extra or [])]
+                if episodes is not None:
+                    args += ["--episodes", str(episodes)]
+                jobs.append((args, run_dir(fam, values, seed)))
+        return jobs
+
+    def score(fam, values):
+        s = [tuning_score(run_dir(fam, values, seed)) for seed in record["seeds"]]
+        record["runs"][run_dir(fam, values, record["seeds"][0]).name[:-len(f"-s{record['seeds'][0]}")]] = s
+        return float(np.mean(s))
+
+    lr_grid = {f: [{k: lr for k in TUNING[f]["lr"]} for lr in LR_GRID] for f in families}
+    _run_jobs([j for f in families for j in jobs_for(f, lr_grid[f])], parallel)  # phase 1: every family's lr
+    best_lr = {f: max(lr_grid[f], key=lambda v, f=f: score(f, v)) for f in families}
+    knob = {f: {**best_lr[f], TUNING[f]["knob"][0]: TUNING[f]["knob"][2]} for f in families}
+    _run_jobs([j for f in families for j in jobs_for(f, [knob[f]])], parallel)  # phase 2: the knob at that lr
+    for f in families:
+        base, alt = score(f, best_lr[f]), score(f, knob[f])
+        record["chosen"][f] = knob[f] if alt > base else {**best_lr[f], TUNING[f]["knob"][0]: TUNING[f]["knob"][1]}
+    _atomic_text(out / "tuning.json", json.dumps(record, indent=2))
+    return record
 
 
 def main(argv=None) -> int:
@@ -180,32 +545,54 @@ def main(argv=None) -> int:
     p.add_argument("runs", nargs="*", type=Path)
     p.add_argument("--out", type=Path, default=Path("results/merge"))
     p.add_argument("--train", metavar="SCENARIO")
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--algos", nargs="+", default=["hero", "hero-noom", "idqn", "coma", "maddpg", "maac"])
+    p.add_argument("--tune", metavar="SCENARIO")
+    p.add_argument("--seeds", type=int, default=10, help="with --train: reporting seeds 0..N-1")
+    p.add_argument("--tuning-seeds", type=int, default=1)
+    p.add_argument("--skill-sets", type=int, default=3, help="independently trained sets of skills (run s uses set s mod N)")
+    p.add_argument("--algos", nargs="+", default=METHODS)
     p.add_argument("--parallel", type=int, default=2)
-    p.add_argument("--episodes", type=int)
-    p.add_argument("--skills", type=Path, help="with --train: the shared skills (default: OUT/skills.pt, trained if missing)")
+    p.add_argument("--episodes", type=int, help="stage-2 episodes of every run (default: the preset's)")
+    p.add_argument("--eval-episodes", type=int, default=100, help="greedy evaluation episodes of every run and of the rule policy")
+    p.add_argument("--train-arg", action="append", default=[], metavar="ARG",
+                   help="passed to every python -m hero_sumo.train (e.g. --train-arg=--env=shuffle_starts=true)")
+    p.add_argument("--skills-dir", type=Path,
+                   help="with --train: use the sets of skills of another comparison (its OUT/skills) instead of training them")
+    p.add_argument("--tuning", type=Path, help="with --train: the tuning.json whose choices the runs use (default OUT/tuning.json)")
+    p.add_argument("--eval-on", action="append", default=[], metavar="SCENARIO",
+                   help="also evaluate every run (and the rule policy) on this scenario, e.g. a held-out road (repeatable)")
     p.add_argument("--readme", type=Path, help="also write the table into this markdown file, between its results-table markers")
     args = p.parse_args(argv)
-    runs = list(args.runs)
-    if args.train:
-        from .scenario import Scenario, ScenarioError
+    from .learn.config import ALGOS
+    from .scenario import Scenario, ScenarioError
 
+    unknown = [a for a in args.algos if a not in ALGOS]
+    if unknown:
+        print(f"error: unknown method(s) {', '.join(unknown)}; choose from {', '.join(sorted(ALGOS))}", file=sys.stderr)
+        return 2
+    runs = list(args.runs)
+    for sc in [*filter(None, (args.train, args.tune)), *args.eval_on]:
         try:
-            Scenario.load(args.train)
+            Scenario.load(sc)
         except ScenarioError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        if args.skills and not args.skills.is_file():
-            print(f"error: {args.skills}: skills file not found", file=sys.stderr)
-            return 2
-        runs += train_all(args.train, args.seeds, args.out, args.algos, args.parallel, args.episodes, args.skills)
+    if args.tune:
+        rec = tune(args.tune, args.out, args.algos, args.parallel, args.episodes, args.tuning_seeds, args.train_arg)
+        print("tuning chose:", json.dumps(rec["chosen"]))
+    if args.train:
+        runs += train_all(args.train, args.seeds, args.out, args.algos, args.parallel, args.episodes, args.skill_sets,
+                          args.train_arg, args.eval_episodes, args.skills_dir, args.tuning)
+    if args.tune and not args.train and not args.runs:
+        return 0
     bad = [d for d in runs if not ((d / "config.json").exists() and (d / "eval.json").exists())]
     if bad or not runs:
         print(f"error: not complete run directories (config.json + eval.json): {', '.join(map(str, bad)) or 'none given'}",
               file=sys.stderr)
         return 2
-    summary = write(runs, args.out)
+    if args.eval_on:
+        evaluate_elsewhere(runs, args.eval_on, args.out, args.parallel, args.eval_episodes, args.skill_sets,
+                           args.skills_dir or args.out / "skills", args.train_arg)
+    summary = write(runs, args.out, args.eval_on)
     if args.readme:
         try:
             update_readme(args.readme, summary)
@@ -213,7 +600,7 @@ def main(argv=None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
     print(table(summary))
-    print(f"written: {args.out}/summary.json, table.md, comparison.png, curves.png")
+    print(f"written: {args.out}/summary.json, table.md, comparison.png, profiles.png, curves.png")
     return 0
 
 

@@ -1,7 +1,8 @@
 """python -m hero_sumo.evaluate RUN_DIR [--episodes N] [--scenario S] [--video out.mp4]
 
-Greedy evaluation of a run's best checkpoint on fixed evaluation seeds; prints the paper's metrics
-and writes eval.json (eval_<scenario>.json when evaluated on another scenario)."""
+Greedy evaluation of a run's best (or ``--checkpoint last``) checkpoint on fixed evaluation seeds;
+prints the paper's metrics and writes eval.json (eval_last.json for the last checkpoint;
+eval_<scenario>.json, eval_last_<scenario>.json when evaluated on another scenario)."""
 
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def main(argv=None) -> int:
     from .learn.config import EVAL_SEED0, config_from_json
     from .learn.rollout import make_learner, option_env
     from .learn.sac import load_skills
-    from .learn.trainer import evaluate_run, run_skills
+    from .learn.trainer import evaluate_run, run_skills, trained_agents
 
     run_dir = Path(args.run_dir)
     try:
@@ -47,7 +48,8 @@ def main(argv=None) -> int:
     except (ScenarioError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    name = "eval.json" if not args.scenario else f"eval_{Path(args.scenario).stem}.json"
+    stem = "eval" if args.checkpoint == "best" else "eval_last"
+    name = f"{stem}.json" if not args.scenario else f"{stem}_{Path(args.scenario).stem}.json"
     old = run_dir / name
     if old.exists() and "timings" in (prev := json.loads(old.read_text())):
         result["timings"] = prev["timings"]  # the training's wall times stay with the run
@@ -70,14 +72,17 @@ def main(argv=None) -> int:
 
         cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
         skills = load_skills(run_skills(run_dir, cfg))
-        env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, render_mode="rgb_array")
+        env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg),
+                         render_mode="rgb_array")
         learner = make_learner(cfg, env)
         learner.load_state_dict(safe_load(run_dir / "checkpoints" / result["checkpoint"])["learner"])
 
+        inner = getattr(env, "back", {})  # the env's own ids, when its learners were renamed to the policy's
+
         def policy(e):
             obs = e.unwrapped._obs_cache
-            deciding = [a for a in e.agents if e.unwrapped.needs_decision(a)]
-            return learner.act({a: learner.featurize(obs[a]) for a in deciding}, deciding, explore=False)
+            deciding = [a for a in e.agents if e.unwrapped.needs_decision(inner.get(a, a))]
+            return learner.act({a: learner.featurize(obs[inner.get(a, a)]) for a in deciding}, deciding, explore=False)
 
         frames, episode = record_episode(env, policy, EVAL_SEED0)
         env.close()

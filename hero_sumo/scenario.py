@@ -9,6 +9,7 @@ car whose overtaking defines merge success. Every mistake a user can make in the
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -96,10 +97,11 @@ def known_sumo_options() -> frozenset[str]:
 class Lane:
     id: str
     edge_id: str
-    index: int
+    index: int  # among the edge's drivable lanes, 0 the rightmost (SUMO's index skips sidewalks too)
     width: float
     shape: np.ndarray  # (n, 2) centre line in network coordinates
     internal: bool
+    sumo_index: int = -1  # the lane's index in the net file
 
     @property
     def length(self) -> float:
@@ -253,6 +255,10 @@ class LaneGeometry:
         cross = d[k, 0] * (y - a[k, 1]) - d[k, 1] * (x - a[k, 0])
         s0 = float(np.sum(np.sqrt(len2[:k])))
         return s0 + float(t[k] * math.sqrt(len2[k])), float(math.copysign(dist[k], cross)), math.atan2(d[k, 1], d[k, 0])
+
+    def from_sumo_index(self, edge_id: str, sumo_index: int) -> Lane | None:
+        """The drivable lane SUMO numbers ``sumo_index`` on the edge (None: none, or a sidewalk)."""
+        return next((ln for ln in self.edges.get(edge_id, []) if ln.sumo_index == sumo_index), None)
 
     def lane_on_edge(self, edge_id: str, index: int) -> Lane | None:
         lanes = self.edges.get(edge_id, [])
@@ -485,11 +491,15 @@ def _read_net(net_file: Path) -> LaneGeometry:
     if root.tag != "net":
         raise ScenarioError(net_file, f"root element is <{root.tag}>, expected <net>; build the network with netconvert")
     lanes: dict[str, Lane] = {}
+    skipped = 0
     for edge in root.iter("edge"):
         func = edge.get("function", "normal")
         if func in ("walkingarea", "crossing"):
             continue
         for ln in edge.iter("lane"):
+            if not _drivable(ln):
+                skipped += 1
+                continue
             try:
                 pts = np.array(
                     [[float(v) for v in xy.split(",")[:2]] for xy in ln.get("shape", "").split()], dtype=float
@@ -506,11 +516,36 @@ def _read_net(net_file: Path) -> LaneGeometry:
                 continue  # zero-length internal lane
             lanes[ln.get("id")] = Lane(
                 id=ln.get("id"), edge_id=edge.get("id"), index=index, width=width, shape=pts,
-                internal=(func == "internal"),
+                internal=(func == "internal"), sumo_index=index,
             )  # fmt: skip
     if not any(not ln.internal for ln in lanes.values()):
-        raise ScenarioError(net_file, "the network has no lanes")
+        what = f"no lane vehicles may use ({skipped} sidewalk, bike or rail lanes)" if skipped else "no lanes"
+        raise ScenarioError(net_file, f"the network has {what}; the robots need a road (allow passenger or custom1)")
+    by_edge: dict[str, list[Lane]] = {}
+    for ln in lanes.values():
+        by_edge.setdefault(ln.edge_id, []).append(ln)
+    for siblings in by_edge.values():  # number the drivable lanes 0, 1, ... from the right
+        for k, ln in enumerate(sorted(siblings, key=lambda x: x.sumo_index)):
+            if ln.index != k:
+                lanes[ln.id] = dataclasses.replace(ln, index=k)
     return LaneGeometry(lanes)
+
+
+# vehicle classes a robot may be (SUMO's defaults are passenger); a lane allowing none of them is
+# a sidewalk, bike lane, track ...: not part of the road the robots see
+_ROAD_CLASSES = {"passenger", "private", "custom1", "custom2", "taxi", "bus", "coach", "delivery", "truck", "trailer",
+                 "emergency", "authority", "army", "vip", "hov", "evehicle", "motorcycle", "moped"}
+
+
+def _drivable(ln: ET.Element) -> bool:
+    allow, disallow = ln.get("allow"), ln.get("disallow")
+    if allow is not None:
+        classes = set(allow.split())
+        return "all" in classes or bool(classes & _ROAD_CLASSES)
+    if disallow is not None:
+        classes = set(disallow.split())
+        return "all" not in classes and not _ROAD_CLASSES <= classes
+    return True
 
 
 def _read_vtype(el: ET.Element, f: Path) -> VType:
@@ -571,11 +606,15 @@ def _read_learner(el, f: Path, vt: VType, routes, geometry: LaneGeometry, begin:
         raise ScenarioError(f, f"learner '{vid}' departs at {depart:g} s; learners must depart at the begin time ({begin:g} s)")
     lanes = geometry.edges[edges[0]]
     try:
-        lane = int(el.get("departLane", "0"))
+        sumo_lane = int(el.get("departLane", "0"))
     except ValueError:
         raise ScenarioError(f, f"learner '{vid}': departLane must be a lane index for learners, got '{el.get('departLane')}'") from None
-    if not 0 <= lane < len(lanes):
-        raise ScenarioError(f, f"learner '{vid}': departLane {lane} does not exist on edge '{edges[0]}' ({len(lanes)} lanes)")
+    found = geometry.from_sumo_index(edges[0], sumo_lane)
+    if found is None:
+        valid = ", ".join(str(ln.sumo_index) for ln in lanes)
+        raise ScenarioError(f, f"learner '{vid}': departLane {sumo_lane} is not a drivable lane of edge '{edges[0]}' "
+                               f"(its lanes: {valid})")
+    lane = found.index
     raw_pos = el.get("departPos", str(vt.length))
     try:
         pos = float(raw_pos)

@@ -21,7 +21,9 @@ def roles(sc: Scenario) -> dict[str, str]:
     """learner id -> "merger" (it starts behind a blocker in its lane) or "partner"."""
     out = {spec.id: "partner" for spec in sc.learners}
     blockers = _declared(sc, set(sc.blocker_ids))
-    for b_edge, b_lane, b_pos in blockers.values():
+    for b_edge, b_sumo_lane, b_pos in blockers.values():
+        lane = sc.geometry.from_sumo_index(b_edge, b_sumo_lane)
+        b_lane = lane.index if lane is not None else -1
         behind = [s for s in sc.learners if s.route_edges[0] == b_edge and s.depart_lane == b_lane and s.depart_pos < b_pos]
         if behind:
             out[max(behind, key=lambda s: s.depart_pos).id] = "merger"
@@ -29,7 +31,7 @@ def roles(sc: Scenario) -> dict[str, str]:
 
 
 def _declared(sc: Scenario, ids: set[str]) -> dict[str, tuple[str, int, float]]:
-    """(first edge, lane index, departPos) of SUMO vehicles as their route files declare them."""
+    """(first edge, SUMO lane index, departPos) of SUMO vehicles as their route files declare them."""
     routes, found = {}, {}
     for f in sc.route_files + sc.additional_files:
         root = ET.parse(f).getroot()

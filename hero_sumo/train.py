@@ -22,51 +22,123 @@ def build_parser() -> argparse.ArgumentParser:
                    help="smoke: under a minute, for tests; default: about 17 min on 2 cores; paper: 14,000 episodes as in the paper")
     p.add_argument("--episodes", type=int, help="stage-2 episodes (overrides the preset)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eval-episodes", type=int, help="greedy evaluation episodes after training (0: none, e.g. tuning runs)")
     p.add_argument("--run-dir", help="default: runs/<scenario>-<algo>-<preset>-s<seed>")
     p.add_argument("--skills", help="a skills.pt from an earlier run: skip stage 1")
+    p.add_argument("--skills-only", action="store_true", help="stage 1 only: train and evaluate the skills, then stop")
+    p.add_argument("--mix", action="append", default=[], metavar="SCENARIO",
+                   help="train on more scenarios with as many learners: each episode draws one of them (repeatable)")
     p.add_argument("--skills-scenario", help="scenario for stage 1 (default: skills.sumocfg beside SCENARIO)")
     p.add_argument("--warm-start", type=int, help="episodes of the rule policy that warm-start stage 2 (0: from scratch)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     p.add_argument("--workers", type=int, default=1, help="rollout worker processes for stage 2 (each its own SUMO + Bullet)")
     p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                   help="an env option (EnvConfig), e.g. --env observe_others=true; repeatable")
+    p.add_argument("--learner", action="append", default=[], metavar="KEY=VALUE",
+                   help="a learner option (the algorithm's config), e.g. --learner critic_lr=3e-4; repeatable")
+    p.add_argument("--discount-unit", choices=["option_duration", "decision"],
+                   help="SMDP discount per option duration (default) or per decision of the joint process")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
+
+
+def parse_assignments(items: list[str], what: str) -> dict:
+    """KEY=VALUE pairs; VALUE as JSON where it parses (numbers, true/false, lists), else a string."""
+    import json
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--{what} expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def config_from_args(args):
+    """The run's TrainConfig from the command line; every mistake a user can make here raises
+    ScenarioError, FileNotFoundError or ValueError with the fix, before anything is written."""
+    from .env import make_config as env_config
+    from .learn.config import learner_config, make_config
+
+    first = Scenario.load(args.scenario)
+    for other in args.mix:
+        sc = Scenario.load(other)
+        if len(sc.learner_ids) != len(first.learner_ids):
+            raise ScenarioError(sc.path, f"{len(sc.learner_ids)} learners where {first.path} has {len(first.learner_ids)}: "
+                                         "--mix needs scenarios with as many learners")
+    if args.skills_scenario:
+        Scenario.load(args.skills_scenario)
+    if args.skills and args.skills_only:
+        raise ValueError("--skills-only trains new skills; it takes no --skills")
+    if args.skills and not Path(args.skills).is_file():
+        raise FileNotFoundError(f"{args.skills}: skills file not found (it is a run's skills.pt)")
+    overrides = {"algo": args.algo, "seed": args.seed, "workers": args.workers, "ray": args.ray, "mix": list(args.mix)}
+    if args.episodes is not None:
+        overrides["episodes"] = args.episodes
+    if args.eval_episodes is not None:
+        if args.eval_episodes < 0:
+            raise ValueError(f"--eval-episodes must be >= 0, got {args.eval_episodes}")
+        overrides["eval_episodes"] = args.eval_episodes
+    if args.warm_start is not None:
+        overrides["warm_start_episodes"] = args.warm_start
+    if args.skills:
+        overrides["skills_file"] = str(Path(args.skills).resolve())
+    if args.skills_scenario:
+        overrides["skills_scenario"] = args.skills_scenario
+    if args.discount_unit:
+        overrides["discount_unit"] = args.discount_unit
+    env_opts, learner_opts = parse_assignments(args.env, "env"), parse_assignments(args.learner, "learner")
+    if env_opts:
+        try:
+            env_config(**env_opts)
+        except TypeError as exc:  # an unknown env option
+            raise ValueError(str(exc)) from None
+        overrides["env"] = {"camera_size": 32, **env_opts}
+    if learner_opts:
+        overrides["learner"] = learner_opts
+    cfg = make_config(args.scenario, args.preset, **overrides)
+    unknown = sorted(set(learner_opts) - set(vars(learner_config(cfg))))
+    if unknown:
+        raise ValueError(f"{args.algo} has no option(s) {', '.join(unknown)}; see its config dataclass in hero_sumo/learn")
+    return cfg
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from .learn.checkpoints import NonFiniteLoss
-    from .learn.config import make_config
     from .learn.trainer import train
+    from .learn.workers import WorkersFailing
 
     try:
-        Scenario.load(args.scenario)  # bad input fails here, before anything is written
-        if args.skills_scenario:
-            Scenario.load(args.skills_scenario)
-        if args.skills and not Path(args.skills).is_file():
-            raise FileNotFoundError(f"{args.skills}: skills file not found (it is a run's skills.pt)")
-        overrides = {"algo": args.algo, "seed": args.seed, "workers": args.workers, "ray": args.ray}
-        if args.episodes is not None:
-            overrides["episodes"] = args.episodes
-        if args.warm_start is not None:
-            overrides["warm_start_episodes"] = args.warm_start
-        if args.skills:
-            overrides["skills_file"] = str(Path(args.skills).resolve())
-        if args.skills_scenario:
-            overrides["skills_scenario"] = args.skills_scenario
-        cfg = make_config(args.scenario, args.preset, **overrides)
-        run_dir = args.run_dir or f"runs/{Path(args.scenario).stem}-{args.algo}-{args.preset}-s{args.seed}"
-        result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
-    except ScenarioError as exc:
+        cfg = config_from_args(args)  # bad input fails here, before anything is written
+    except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, FileExistsError) as exc:
+    run_dir = args.run_dir or f"runs/{Path(args.scenario).stem}-{args.algo}-{args.preset}-s{args.seed}"
+    try:
+        result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress, skills_only=args.skills_only)
+    except (ScenarioError, FileNotFoundError, FileExistsError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except WorkersFailing as exc:
+        print(f"error: {exc}; the last good checkpoint is kept in {run_dir}/checkpoints (--resume continues)", file=sys.stderr)
+        return 4
     except NonFiniteLoss as exc:
         print(f"error: {exc}; the run stopped, its last good checkpoint is kept in {run_dir}/checkpoints", file=sys.stderr)
         return 3
-    keys = ["success_rate", "collision_rate", "mean_speed", "mean_episode_reward"]
+    if args.skills_only:
+        print(f"{run_dir}/skills.pt: lane keeping |deviation| {result['lane_keep_mean_abs_deviation']:.4f} m, "
+              f"lane change success {result['lane_change_success_rate']:.2f}")
+        return 0
+    if not result.get("episodes"):
+        print(f"{run_dir}: trained; not evaluated (--eval-episodes 0)")
+        return 0
+    keys = ["success_rate", "collision_rate", "off_road_rate", "mean_speed", "mean_episode_reward"]
     print(f"{run_dir}: " + ", ".join(f"{k}={result[k]:.3f}" for k in keys) + f" over {result['episodes']} episodes")
     return 0
 

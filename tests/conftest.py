@@ -12,11 +12,12 @@ MERGE = ROOT / "scenarios" / "merge.sumocfg"
 
 @pytest.fixture(scope="session")
 def nets(tmp_path_factory):
-    """Nets built once per session with netconvert: straight 2- and 3-lane, and a curved 2-lane arc."""
+    """Nets built once per session with netconvert: straight 1-, 2- and 3-lane, and a curved 2-lane arc."""
     from helpers import curved_net, straight_net
 
     d = tmp_path_factory.mktemp("nets")
-    return {"straight": straight_net(d), "three": straight_net(d, lanes=3), "curved": curved_net(d)}
+    return {"straight": straight_net(d), "three": straight_net(d, lanes=3), "one": straight_net(d, lanes=1),
+            "curved": curved_net(d)}
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,9 +20,12 @@ def _run(args, **kw):
     return subprocess.run(PY + args, cwd=ROOT, capture_output=True, text=True, timeout=600, **kw)
 
 
-def _rows(run_dir):
-    with open(run_dir / "metrics.csv", newline="") as fh:
+def _rows(run_dir, name="metrics.csv"):
+    with open(run_dir / name, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+pytestmark = pytest.mark.slow  # end-to-end runs of the CLIs: `make test-fast` leaves them out
 
 
 @pytest.fixture(scope="module")
@@ -32,20 +36,41 @@ def smoke_run(tmp_path_factory):
     return run_dir
 
 
+def _copy(run_dir, tmp_path):
+    """A private copy of a shared run directory, for a test that writes into it."""
+    import shutil
+
+    return Path(shutil.copytree(run_dir, tmp_path / run_dir.name))
+
+
+def _rates_are_counts(ev):
+    n = ev["episodes"]
+    for k in ("collision_rate", "success_rate", "off_road_rate"):
+        assert 0.0 <= ev[k] <= 1.0 and abs(ev[k] * n - round(ev[k] * n)) < 1e-9, (k, ev[k])  # a fraction of n episodes
+    assert ev["success_rate"] + ev["collision_rate"] <= 1.0  # a success has no collision
+
+
 def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
-    for name in ("config.json", "metrics.csv", "skills.pt", "eval.json", "curves.png", "checkpoints/last.pt",
-                 "checkpoints/best.pt"):
+    for name in ("config.json", "metrics.csv", "validation.csv", "skills.pt", "skills_selection.json", "eval.json",
+                 "eval_last.json", "curves.png", "checkpoints/last.pt", "checkpoints/best.pt"):
         assert (smoke_run / name).exists(), name
     assert any(p.name.startswith("events.out.tfevents") for p in (smoke_run / "tb").iterdir())
     rows = _rows(smoke_run)
-    stages = [r["stage"] for r in rows]
-    assert "skills" in stages and [int(r["episode"]) for r in rows if r["stage"] == "option"] == [1, 2, 3, 4]
+    keys = [(r["stage"], int(r["episode"])) for r in rows]
+    assert len(keys) == len(set(keys))  # one row per episode of each stage
+    assert "skills" in {s for s, _ in keys} and [e for s, e in keys if s == "option"] == [1, 2, 3, 4]
+    assert all(r["reward"] != "" and r["length"] != "" for r in rows if r["stage"] == "option")
+    val = [(r["stage"], int(r["episode"])) for r in _rows(smoke_run, "validation.csv")]
+    assert ("option", 2) in val and ("option", 4) in val  # every val_every=2 episodes, in its own file
+    selection = json.loads((smoke_run / "skills_selection.json").read_text())
+    assert {"score_cloned", "score_final"} <= set(selection)
     ev = json.loads((smoke_run / "eval.json").read_text())
-    for k in ("collision_rate", "success_rate", "mean_speed", "mean_episode_reward"):
-        assert 0 <= ev[k] if k != "mean_episode_reward" else np.isfinite(ev[k])
-    assert ev["episodes"] == 3
+    assert ev["episodes"] == 3 and ev["eval_seeds"] == [100_000, 100_002]
+    _rates_are_counts(ev)
+    assert 0.02 < ev["mean_speed"] < 0.2 and np.isfinite(ev["mean_episode_reward"])  # robot speeds, m/s
     cfg = json.loads((smoke_run / "config.json").read_text())
     assert cfg["preset"] == "smoke" and cfg["learner_resolved"]["hidden"] == 32
+    assert cfg["env_resolved"]["observe_others"] is False and cfg["env_resolved"]["camera_size"] == 32  # the paper's s_h
     assert (smoke_run / "checkpoints" / "last.pt").stat().st_size < 5_000_000
 
 
@@ -57,21 +82,48 @@ def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path)
     assert (run_dir / "skills.pt").read_bytes() == (smoke_run / "skills.pt").read_bytes()  # a copy: stage 1 skipped
     stages = {r["stage"] for r in _rows(run_dir)}
     assert "skills" not in stages and "option" in stages
-    out = _run(["hero_sumo.evaluate", str(smoke_run), "--episodes", "2"])
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "| hero" in out.stdout and json.loads((smoke_run / "eval.json").read_text())["episodes"] == 2
+    mine = _copy(smoke_run, tmp_path)
+    first = _run(["hero_sumo.evaluate", str(mine), "--episodes", "2"])
+    assert first.returncode == 0, first.stderr[-2000:]
+    ev = json.loads((mine / "eval.json").read_text())
+    assert "| hero" in first.stdout and ev["episodes"] == 2
+    again = _run(["hero_sumo.evaluate", str(mine), "--episodes", "2"])
+    assert again.returncode == 0 and json.loads((mine / "eval.json").read_text()) == ev  # greedy on fixed seeds: the same numbers
 
 
-@pytest.mark.parametrize("algo", ["idqn", "coma", "maddpg", "maac"])
-def test_each_baseline_runs_its_smoke_preset(smoke_run, tmp_path, algo):
+def _weights_moved(run_dir, algo):
+    """The last checkpoint's networks differ from the ones the run started from."""
+    import torch
+
+    from hero_sumo.env import parallel_env
+    from hero_sumo.learn.checkpoints import safe_load
+    from hero_sumo.learn.config import config_from_json
+    from hero_sumo.learn.rollout import make_learner
+
+    cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
+    probe = parallel_env(MERGE, level="option", camera_size=32)
+    start = make_learner(cfg, probe).state_dict()["modules"]
+    probe.close()
+    last = safe_load(run_dir / "checkpoints" / "last.pt")["learner"]["modules"]
+    moved = [k for k, m in start.items() if "opt" not in k for name, v in m.items() if isinstance(v, torch.Tensor)
+             and v.is_floating_point() and not torch.equal(v, last[k][name])]
+    assert moved, f"{algo}: no network changed during training"
+    assert all(torch.isfinite(v).all() for m in last.values() for v in m.values() if isinstance(v, torch.Tensor)
+               and v.is_floating_point())
+
+
+@pytest.mark.parametrize("algo", ["hero-noom-actor", "hero-noom-target", "idqn", "coma", "maddpg", "maac"])
+def test_each_algorithm_learns_on_its_smoke_preset(tiny_skills, tmp_path, algo):
     run_dir = tmp_path / algo
-    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo, "--skills", str(smoke_run / "skills.pt"),
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo, "--skills", str(tiny_skills),
                 "--run-dir", str(run_dir), "--no-progress"])
     assert out.returncode == 0, out.stderr[-3000:]
     ev = json.loads((run_dir / "eval.json").read_text())
     assert ev["algo"] == algo and ev["episodes"] == 3
-    rows = [r for r in _rows(run_dir) if r["stage"] == "option"]
-    assert any(r["critic_loss"] for r in rows)  # it learned something
+    _rates_are_counts(ev)
+    losses = [float(r["critic_loss"]) for r in _rows(run_dir) if r["stage"] == "option" and r["critic_loss"]]
+    assert losses and all(np.isfinite(losses))
+    _weights_moved(run_dir, algo)
 
 
 def test_evaluate_on_another_scenario(smoke_run, tmp_path, nets):
@@ -82,9 +134,12 @@ def test_evaluate_on_another_scenario(smoke_run, tmp_path, nets):
         for i, (lane, pos) in enumerate([(0, 1.2), (1, 0.9), (1, 1.9)])
     ) + '<vehicle id="blocker" type="plodder" route="r" depart="0" departLane="0" departPos="2.4" departSpeed="0.03"/>'
     cfg = write_scenario(tmp_path, nets["curved"], vehicles)
-    out = _run(["hero_sumo.evaluate", str(smoke_run), "--episodes", "2", "--scenario", str(cfg)])
+    mine = _copy(smoke_run, tmp_path)
+    out = _run(["hero_sumo.evaluate", str(mine), "--episodes", "2", "--scenario", str(cfg)])
     assert out.returncode == 0, out.stderr[-2000:]
-    assert json.loads((smoke_run / "eval_s.json").read_text())["scenario"] == str(cfg)
+    ev = json.loads((mine / "eval_s.json").read_text())
+    assert ev["scenario"] == str(cfg) and ev["episodes"] == 2
+    _rates_are_counts(ev)
 
 
 def _episode_rows(run_dir, name="metrics.csv"):
@@ -93,9 +148,8 @@ def _episode_rows(run_dir, name="metrics.csv"):
         return [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(fh)]
 
 
-@pytest.mark.slow
-def test_a_run_killed_at_any_moment_resumes_to_the_rows_of_an_uninterrupted_run(smoke_run, tmp_path):
-    base = PY + ["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(smoke_run / "skills.pt"),
+def test_a_run_killed_at_any_moment_resumes_to_the_rows_of_an_uninterrupted_run(tiny_skills, tmp_path):
+    base = PY + ["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(tiny_skills),
                  "--episodes", "8", "--no-progress"]
     whole = tmp_path / "whole"
     out = _run(base[2:] + ["--run-dir", str(whole)])
@@ -135,9 +189,11 @@ def test_bad_scenario_is_one_line_and_exit_status_2(bad, tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(smoke_run, tmp_path, monkeypatch):
+def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tiny_skills, tmp_path, monkeypatch):
+    import torch
+
     from hero_sumo.learn import trainer
-    from hero_sumo.learn.checkpoints import NonFiniteLoss
+    from hero_sumo.learn.checkpoints import NonFiniteLoss, safe_load
     from hero_sumo.learn.hero import Hero
 
     calls = {"n": 0}
@@ -151,27 +207,31 @@ def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(smok
         return out
 
     monkeypatch.setattr(Hero, "update", poisoned)
-    cfg = trainer.make_config(str(MERGE), "smoke", episodes=20, skills_file=str(smoke_run / "skills.pt"))
+    cfg = trainer.make_config(str(MERGE), "smoke", episodes=20, skills_file=str(tiny_skills), workers=0)
     run_dir = tmp_path / "nan"
-    with pytest.raises(NonFiniteLoss, match="critic_loss"):
+    with pytest.raises(NonFiniteLoss, match=r"critic_loss.*|episode (\d+)") as err:
         trainer.train(cfg, run_dir, progress=False)
-    last = run_dir / "checkpoints" / "last.pt"
-    assert last.exists()
-    from hero_sumo.learn.checkpoints import safe_load
+    import re
 
-    state = safe_load(last)
-    assert 1 <= state["episode"] < 20
+    nan_episode = int(re.search(r"episode (\d+)", str(err.value)).group(1))
+    state = safe_load(run_dir / "checkpoints" / "last.pt")
+    assert 1 <= state["episode"] < nan_episode  # the kept checkpoint predates the NaN ...
+    tensors = [v for m in state["learner"]["modules"].values() for v in m.values()
+               if isinstance(v, torch.Tensor) and v.is_floating_point()]
+    assert tensors and all(torch.isfinite(v).all() for v in tensors)  # ... and is finite
     assert not any(p.name.endswith(".tmp") for p in (run_dir / "checkpoints").iterdir())
+    rows = [r for r in _rows(run_dir) if r["stage"] == "option"]
+    assert [int(r["episode"]) for r in rows] == list(range(1, nan_episode))  # the poisoned episode is not logged
 
 
-def test_done_masks_separate_termination_from_truncation(smoke_run):
+def test_done_masks_separate_termination_from_truncation(tiny_skills):
     """A time limit is stored with done = 0 (bootstrapped), a crash with done = 1."""
     import hero_sumo
     from hero_sumo.learn.hero import Hero, HeroConfig, obs_dim_of
     from hero_sumo.learn.rollout import run_episode
     from hero_sumo.learn.sac import LearnedSkills, load_skills
 
-    skills = LearnedSkills(load_skills(smoke_run / "skills.pt"))
+    skills = LearnedSkills(load_skills(tiny_skills))
 
     class Scripted(Hero):
         def __init__(self, option, *a, **k):
@@ -196,45 +256,33 @@ def test_done_masks_separate_termination_from_truncation(smoke_run):
         assert episode["collision"] == bool(expect_done)
 
 
-def test_mean_and_95_percent_interval_over_seeds():
-    from hero_sumo.compare import mean_ci
-
-    r = mean_ci([0.8, 0.9, 1.0])
-    assert r["mean"] == pytest.approx(0.9) and r["ci95"] == pytest.approx(4.303 * 0.1 / np.sqrt(3))
-    assert mean_ci([0.7])["ci95"] is None
-
-
-def test_compare_groups_runs_by_algorithm(smoke_run, tmp_path):
-    import shutil
-
-    twin = tmp_path / "twin"
-    shutil.copytree(smoke_run, twin)
+def test_compare_reads_real_run_directories(smoke_run, tmp_path):
+    """The statistics are tested on written files (test_compare.py); here, on what train writes."""
+    twin = _copy(smoke_run, tmp_path)
     cfg = json.loads((twin / "config.json").read_text())
-    cfg["seed"] = 1
-    (twin / "config.json").write_text(json.dumps(cfg))
-    ev = json.loads((twin / "eval.json").read_text())
-    ev["success_rate"] = 1.0 - ev["success_rate"]
-    (twin / "eval.json").write_text(json.dumps(ev))
+    (twin / "config.json").write_text(json.dumps({**cfg, "seed": 1}))
     out = _run(["hero_sumo.compare", str(smoke_run), str(twin), "--out", str(tmp_path / "cmp")])
     assert out.returncode == 0, out.stderr[-2000:]
-    summary = json.loads((tmp_path / "cmp" / "summary.json").read_text())
-    hero = summary["algos"]["hero"]
-    assert hero["seeds"] == [0, 1] and hero["success_rate"]["mean"] == pytest.approx(0.5)
-    assert hero["success_rate"]["ci95"] is not None
-    for name in ("table.md", "comparison.png", "curves.png"):
-        assert (tmp_path / "cmp" / name).exists()
-    assert "| hero | 2 |" in (tmp_path / "cmp" / "table.md").read_text()
-    from hero_sumo.compare import README_BEGIN, README_END
+    hero = json.loads((tmp_path / "cmp" / "summary.json").read_text())["algos"]["hero"]
+    ev, last = (json.loads((smoke_run / n).read_text()) for n in ("eval.json", "eval_last.json"))
+    assert hero["seeds"] == [0, 1] and hero["success_rate"]["per_seed"] == [ev["success_rate"]] * 2
+    assert hero["last"]["success_rate"]["per_seed"] == [last["success_rate"]] * 2 and last["checkpoint"] == "last.pt"
 
-    readme = tmp_path / "README.md"
-    readme.write_text(f"# r\nbefore\n{README_BEGIN}\n| stale |\n{README_END}\nafter\n")
-    out = _run(["hero_sumo.compare", str(smoke_run), str(twin), "--out", str(tmp_path / "cmp"), "--readme", str(readme)])
-    assert out.returncode == 0, out.stderr[-2000:]
-    text = readme.read_text()
-    assert "| stale |" not in text and "| hero | 2 |" in text and text.startswith("# r\nbefore\n") and text.endswith("after\n")
-    readme.write_text("no markers\n")
-    out = _run(["hero_sumo.compare", str(smoke_run), "--out", str(tmp_path / "cmp"), "--readme", str(readme)])
-    assert out.returncode == 2 and "results-table markers" not in out.stderr and "add them" in out.stderr
-    assert readme.read_text() == "no markers\n"  # untouched
-    bad = _run(["hero_sumo.compare", str(tmp_path)])
-    assert bad.returncode == 2 and "error:" in bad.stderr
+
+def test_compare_train_runs_the_series_and_a_second_call_skips_what_is_complete(tmp_path):
+    out = tmp_path / "series"
+    cmd = ["hero_sumo.compare", "--train", str(MERGE), "--algos", "hero", "--seeds", "2", "--skill-sets", "2",
+           "--eval-episodes", "2", "--train-arg=--preset=smoke", "--out", str(out), "--parallel", "2"]
+    first = _run(cmd)
+    assert first.returncode == 0, first.stdout[-2000:] + first.stderr[-2000:]
+    for k in (0, 1):  # two sets of skills, trained by `train --skills-only --seed k`
+        assert (out / "skills" / f"set-{k}" / "skills.pt").exists() and (out / "skills" / f"rule-{k}.json").exists()
+        assert json.loads((out / "skills" / f"set-{k}" / "config.json").read_text())["seed"] == k
+    for seed in (0, 1):
+        cfg = json.loads((out / f"hero-s{seed}" / "config.json").read_text())
+        assert cfg["skills_file"].endswith(f"set-{seed % 2}/skills.pt")  # run s uses skills s mod 2
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["algos"]) == {"hero", "rule"} and summary["algos"]["hero"]["seeds"] == [0, 1]
+    second = _run(cmd)
+    assert second.returncode == 0 and "start:" not in second.stdout  # nothing left to run
+    assert json.loads((out / "summary.json").read_text()) == summary

@@ -118,3 +118,18 @@ def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
         assert count.stored > 0
     finally:
         collector.close()
+
+
+@pytest.mark.slow
+def test_train_cli_with_ray_local_plays_the_episodes_the_processes_play(tiny_skills, tmp_path):
+    pytest.importorskip("ray", reason="the optional [ray] extra is not installed (pip install '.[ray]')")
+    runs = []
+    for name, extra in (("ray", ["--ray", "local"]), ("processes", [])):
+        run_dir = tmp_path / name
+        out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills",
+                              str(tiny_skills), "--workers", "2", "--episodes", "4", "--run-dir", str(run_dir),
+                              "--no-progress", *extra], cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr[-3000:]
+        runs.append(_rows(run_dir))
+    assert [int(r["episode"]) for r in runs[0]] == [1, 2, 3, 4]
+    assert runs[0] == runs[1]  # the same episodes, in the same order, with the same updates

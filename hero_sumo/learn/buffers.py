@@ -63,7 +63,7 @@ class AgentReplay:
         i = self.index[agent]
         p = int(self.pos[i])
         for k, arr in self.data.items():
-            arr[i, p] = torch.as_tensor(np.asarray(items[k]), dtype=arr.dtype)
+            arr[i, p] = torch.as_tensor(np.require(items[k], requirements="W"), dtype=arr.dtype)  # Ray's arrays are read-only
         self.pos[i] = (p + 1) % self.capacity
         self.size[i] = min(self.size[i] + 1, self.capacity)
 

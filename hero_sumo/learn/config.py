@@ -17,12 +17,15 @@ from .hero import Hero, HeroConfig
 from .idqn import IDQN, IDQNConfig
 from .maac import MAAC, MAACConfig
 from .maddpg import MADDPG, MADDPGConfig
+from .mappo import MAPPO, MAPPOConfig
 from .sac import SACConfig
 
 # name -> (learner class, its config dataclass, config values fixed for the name)
 ALGOS = {"hero": (Hero, HeroConfig, {}), "hero-noom": (Hero, HeroConfig, {"opponent_model": False}),
+         "hero-noom-actor": (Hero, HeroConfig, {"model_in_actor": False}),
+         "hero-noom-target": (Hero, HeroConfig, {"model_in_target": False}),
          "idqn": (IDQN, IDQNConfig, {}), "coma": (COMA, COMAConfig, {}), "maddpg": (MADDPG, MADDPGConfig, {}),
-         "maac": (MAAC, MAACConfig, {})}
+         "maac": (MAAC, MAACConfig, {}), "mappo": (MAPPO, MAPPOConfig, {})}
 VAL_SEED0 = 50_000  # validation episodes (checkpoint selection)
 EVAL_SEED0 = 100_000  # evaluation episodes (eval.json): never used for training or selection
 SKILL_VAL_SEED0 = 20_000
@@ -31,6 +34,7 @@ SKILL_VAL_SEED0 = 20_000
 @dataclass
 class TrainConfig:
     scenario: str
+    mix: list[str] = field(default_factory=list)  # more scenarios (as many learners): each episode draws one
     algo: str = "hero"
     preset: str = "default"
     seed: int = 0
@@ -38,6 +42,7 @@ class TrainConfig:
     skills_scenario: str | None = None  # None: skills.sumocfg beside the scenario, else the scenario
     skills_file: str | None = None  # given: stage 1 is skipped
     eval_episodes: int = 100
+    eval_last: bool = True  # also evaluate the last checkpoint (eval_last.json)
     val_every: int = 50
     val_episodes: int = 20
     checkpoint_every: int = 25
@@ -48,6 +53,9 @@ class TrainConfig:
     workers: int = 1
     ray: str | None = None  # run the workers as Ray actors: "auto", an address, or "local"
     worker_timeout: float = 300.0  # s without a word from a worker: it is restarted, its episode counted as failed
+    # SMDP discount: "option_duration" (γ per option duration, by elapsed control steps, the same for
+    # every learner) or "decision" (γ per option-level step of the joint process, as results before 0.2)
+    discount_unit: str = "option_duration"
     env: dict = field(default_factory=lambda: {"camera_size": 32})  # the skills' input size: 4x cheaper renders
     sac: SACConfig = field(default_factory=SACConfig)
     learner: dict = field(default_factory=dict)  # overrides of the algorithm's config dataclass
@@ -86,7 +94,15 @@ def learner_config(cfg: TrainConfig):
 def config_to_json(cfg: TrainConfig) -> dict:
     d = dataclasses.asdict(cfg)
     d["learner_resolved"] = dataclasses.asdict(learner_config(cfg))
+    d["env_resolved"] = env_resolved(cfg)
     return d
+
+
+def env_resolved(cfg: TrainConfig) -> dict:
+    """Every option of the stage-2 env (EnvConfig with the run's overrides), for the record."""
+    from ..env import make_config as make_env_config
+
+    return dataclasses.asdict(make_env_config(**cfg.env))
 
 
 def config_from_json(d: dict) -> TrainConfig:

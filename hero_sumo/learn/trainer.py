@@ -9,7 +9,8 @@ A run directory holds:
   tb/                  TensorBoard events
   skills.pt            the stage-1 skills (small)
   checkpoints/         last.pt and best.pt (small: networks and counters), resume.pt (+ replay buffers)
-  eval.json            greedy evaluation on fixed evaluation seeds
+  eval.json            greedy evaluation of best.pt on fixed evaluation seeds (written last: the run is complete)
+  eval_last.json       the same for last.pt
   curves.png           learning curves
 
 Stage 2 runs its episodes in ``cfg.workers`` rollout processes that step while the learner updates
@@ -100,8 +101,10 @@ def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0:
     _write_json(run_dir / "skills_eval.json", skill_eval)
 
 
-def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:
-    """Both stages (or stage 2 with ``cfg.skills_file``); returns the evaluation metrics."""
+def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True,
+          skills_only: bool = False) -> dict:
+    """Both stages (or stage 2 with ``cfg.skills_file``, or stage 1 alone with ``skills_only``);
+    returns the evaluation metrics (of the skills with ``skills_only``)."""
     from tqdm import tqdm
 
     torch.set_num_threads(1)
@@ -131,11 +134,15 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
         if not skills_path.exists():
             _stage_one(cfg, run_dir, log, progress, t0)
             timings["stage1_s"] = time.perf_counter() - t0
+        if skills_only:
+            result = {"skills": str(skills_path), **json.loads((run_dir / "skills_eval.json").read_text()), "timings": timings}
+            _write_json(run_dir / "skills_eval.json", result)
+            return result
         skills_agent = load_skills(skills_path)
 
         # ---- stage 2: the high level -----------------------------------------------------------
         t1 = time.perf_counter()
-        env = option_env(cfg.scenario, skills_agent, cfg, seed=cfg.seed)
+        env = option_env(None, skills_agent, cfg, seed=cfg.seed)
         learner = make_learner(cfg, env)
         best, in_flight, pending_val = -math.inf, None, []
         if resume_state is not None:
@@ -147,7 +154,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
         if cfg.workers > 0 or cfg.ray:
             validator = ValidationWorker(cfg, skills_path)
         else:
-            validator = InlineValidation(option_env(cfg.scenario, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process"),
+            validator = InlineValidation(option_env(None, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process"),
                                          learner, cfg)
 
         def take_validations(results):
@@ -206,9 +213,16 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
         log.close()
 
     # ---- evaluation -----------------------------------------------------------------------
+    if cfg.eval_episodes == 0:  # a tuning run: its validations are what counts
+        result = {"algo": cfg.algo, "episodes": 0, "timings": timings}
+        _write_json(run_dir / "eval.json", result)
+        return result
     result = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
     result["timings"] = timings
-    _write_json(run_dir / "eval.json", result)
+    if cfg.eval_last:  # the last checkpoint too: a comparison reports both
+        _write_json(run_dir / "eval_last.json", evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg,
+                                                            skills_agent=skills_agent, checkpoint="last"))
+    _write_json(run_dir / "eval.json", result)  # last: its presence marks the run complete
     plot_curves(run_dir)
     return result
 
@@ -222,7 +236,7 @@ def _warm_start(cfg: TrainConfig, env, learner, skills_agent, log: RunLog, ckpt_
         episode, _ = run_episode(env, learner, episode_seed(cfg.seed, w, stream=1), explore=False, train=True, teacher=teacher)
         log.row({"stage": "warm_start", "episode": w + 1, **episode, "time_s": time.perf_counter() - t0})
     check_finite({"imitation": learner.imitate(cfg.warm_start_updates)}, "warm start")
-    val_env = option_env(cfg.scenario, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process")
+    val_env = option_env(None, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process")
     try:
         val, _ = evaluate_policy(val_env, learner, range(VAL_SEED0, VAL_SEED0 + cfg.val_episodes))
     finally:
@@ -247,7 +261,7 @@ def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = No
     run_dir = Path(run_dir)
     cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
     skills = load_skills(run_skills(run_dir, cfg))
-    env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0)
+    env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg))
     try:
         metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
     finally:
@@ -265,7 +279,7 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
     ckpt = run_dir / "checkpoints" / f"{checkpoint}.pt"
     if not ckpt.exists():
         ckpt = run_dir / "checkpoints" / "last.pt"
-    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0)
+    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0, names=trained_agents(cfg))
     try:
         learner = make_learner(cfg, env)
         state = safe_load(ckpt)
@@ -275,6 +289,13 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
         env.close()
     return {"algo": cfg.algo, "checkpoint": ckpt.name, "checkpoint_episode": state["episode"],
             "scenario": str(scenario or cfg.scenario), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1], **metrics}
+
+
+def trained_agents(cfg: TrainConfig) -> list[str]:
+    """The agents a run's policy was trained as: its first scenario's learners."""
+    from ..scenario import load_scenario
+
+    return list(load_scenario(cfg.scenario).learner_ids)
 
 
 def run_skills(run_dir, cfg: TrainConfig) -> Path:

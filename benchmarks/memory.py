@@ -1,0 +1,85 @@
+"""python benchmarks/memory.py [--episodes 1000] [--scenario merge_traffic] [--skills SKILLS.pt] [--json]
+
+Resident memory over many option-level episodes in one process: the leak-prone path of a long
+training run (every reset reloads SUMO and moves Bullet's bodies; SUMO's cars enter and leave, so
+their Bullet proxies are spawned and removed; the learned skills run every control step). The
+rule policy chooses the options, so the curve is the simulator's and not a learner's growing
+replay buffer.
+
+Prints the resident set size every ``--every`` episodes, then one JSON line:
+{"episodes", "curve": [[episode, rss_mb], ...], "growth_after_warmup_mb", "warmup", "limit_mb",
+"proxies_spawned", "ok"}.
+``ok``: the growth from episode ``--warmup`` to the last stays under ``--limit-mb``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def rss_mb() -> float:
+    """This process's resident set size (Linux /proc; the peak from getrusage elsewhere)."""
+    status = Path("/proc/self/status")
+    if status.exists():
+        for line in status.read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--scenario", default="merge_traffic", help="a .sumocfg or a shipped scenario's name")
+    p.add_argument("--skills", default=str(ROOT / "results" / "merge" / "skills" / "set-0" / "skills.pt"))
+    p.add_argument("--time-limit", type=float, default=20.0, help="seconds of simulated time per episode")
+    p.add_argument("--every", type=int, default=50)
+    p.add_argument("--warmup", type=int, default=100)
+    p.add_argument("--limit-mb", type=float, default=50.0)
+    p.add_argument("--json", action="store_true", help="only the JSON line")
+    args = p.parse_args(argv)
+
+    import torch
+
+    torch.set_num_threads(1)
+    import hero_sumo
+    from hero_sumo.controllers import RulePolicy
+    from hero_sumo.learn.rollout import LearnedSkills
+    from hero_sumo.learn.sac import load_skills
+
+    env = hero_sumo.parallel_env(args.scenario, level="option", seed=0, camera_size=32, time_limit=args.time_limit,
+                                 skills=LearnedSkills(load_skills(args.skills)))
+    policy = RulePolicy()
+    proxies = 0  # SUMO vehicles that got a Bullet proxy: the spawn / remove path under test
+    curve, t0 = [], time.perf_counter()
+    warm = min(args.warmup, args.episodes)
+    for ep in range(1, args.episodes + 1):
+        env.reset(seed=ep)
+        seen = set()
+        while env.agents:
+            env.step(policy(env))
+            seen.update(env.unwrapped.cosim.world.proxies)
+        proxies += len(seen)
+        if ep % args.every == 0 or ep in (1, warm, args.episodes):
+            curve.append([ep, round(rss_mb(), 1)])
+            if not args.json:
+                print(f"episode {ep:5d}  rss {curve[-1][1]:8.1f} MB  ({time.perf_counter() - t0:.0f} s)", flush=True)
+    env.close()
+    at_warm = next(mb for ep, mb in curve if ep == warm)
+    growth = curve[-1][1] - at_warm
+    print(json.dumps({"episodes": args.episodes, "scenario": args.scenario, "curve": curve, "warmup": warm,
+                      "growth_after_warmup_mb": round(growth, 1), "limit_mb": args.limit_mb, "proxies_spawned": proxies,
+                      "ok": growth < args.limit_mb, "seconds": round(time.perf_counter() - t0, 1)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""The comparison's statistics and files, on run directories written here (no training)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+
+def test_iqm_and_mean_with_bootstrap_intervals_that_stay_within_the_rates_range():
+    from hero_sumo.compare import interval_stats
+
+    scores = [1.0, 1.0, 0.9, 0.95, 0.0, 1.0, 1.0, 0.8, 0.99, 1.0]
+    s = interval_stats(scores)
+    assert s["mean"] == pytest.approx(np.mean(scores))
+    assert s["iqm"] == pytest.approx(np.mean(sorted(scores)[2:8]))  # 25% trimmed at each end (2 of 10)
+    for point, (lo, hi) in ((s["mean"], s["ci95"]), (s["iqm"], s["iqm_ci95"])):
+        assert 0.0 <= lo <= point <= hi <= 1.0
+    assert s["ci95"][0] < 0.8  # the one failed run widens the mean's interval ...
+    assert s["iqm_ci95"][0] > s["ci95"][0]  # ... more than the IQM's
+    assert interval_stats(scores) == s  # the bootstrap is seeded
+    assert interval_stats([0.0] * 10) == {"mean": 0.0, "ci95": [0.0, 0.0], "iqm": 0.0, "iqm_ci95": [0.0, 0.0]}
+
+
+def test_probability_of_improvement():
+    from hero_sumo.compare import prob_improvement
+
+    assert prob_improvement([1.0] * 5, [0.0] * 5)["p"] == 1.0
+    assert prob_improvement([0.5] * 5, [0.5] * 5)["p"] == 0.5  # ties count half
+    p = prob_improvement([1.0, 0.9, 0.8, 0.2], [0.85, 0.3, 0.1, 0.0])
+    assert p["p"] == pytest.approx((4 + 4 + 3 + 2) / 16)  # of the 16 pairs, x wins 4 + 4 + 3 + 2
+    assert 0.0 <= p["ci95"][0] <= p["p"] <= p["ci95"][1] <= 1.0
+
+
+def _fake_run(root, algo, seed, success, last_success):
+    d = root / f"{algo}-s{seed}"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"algo": algo, "seed": seed, "skills_file": "skills.pt"}))
+    for name, s in (("eval.json", success), ("eval_last.json", last_success)):
+        (d / name).write_text(json.dumps({"algo": algo, "episodes": 100, "success_rate": s, "collision_rate": 1.0 - s,
+                                          "off_road_rate": 0.0, "mean_speed": 0.1, "mean_episode_reward": 20 * s,
+                                          "checkpoint_episode": 300, "timings": {"stage2_s": 100.0}}))
+    (d / "metrics.csv").write_text("stage,episode,success\n" + "".join(f"option,{e},{e % 2 == 0}\n" for e in range(1, 41)))
+    return d
+
+
+def test_compare_writes_the_summary_a_reviewer_asks_for(tmp_path):
+    runs = [_fake_run(tmp_path / "runs", "hero", s, v, v) for s, v in enumerate([1.0, 0.95, 0.9, 1.0, 0.3])]
+    runs += [_fake_run(tmp_path / "runs", "idqn", s, v, v / 2) for s, v in enumerate([0.9, 0.5, 0.0, 0.85, 0.6])]
+    out = tmp_path / "cmp"
+    (out / "skills").mkdir(parents=True)
+    for k, v in enumerate([0.9, 0.8]):
+        (out / "skills" / f"rule-{k}.json").write_text(json.dumps({"algo": "rule", "episodes": 100, "success_rate": v,
+                                                                  "collision_rate": 0.1, "off_road_rate": 0.0,
+                                                                  "mean_speed": 0.1, "mean_episode_reward": 15.0}))
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(out)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    hero, idqn, rule = (summary["algos"][a] for a in ("hero", "idqn", "rule"))
+    assert hero["seeds"] == [0, 1, 2, 3, 4] and hero["success_rate"]["per_seed"] == [1.0, 0.95, 0.9, 1.0, 0.3]
+    for entry in (hero, idqn, rule, hero["last"], idqn["last"]):
+        for m in ("success_rate", "collision_rate", "off_road_rate"):
+            x = entry[m]
+            assert {"mean", "ci95", "iqm", "iqm_ci95", "per_seed"} <= set(x)
+            assert 0.0 <= x["ci95"][0] <= x["mean"] <= x["ci95"][1] <= 1.0
+    assert hero["learned_fraction"] == 0.8 and idqn["learned_fraction"] == 0.4 and idqn["last"]["learned_fraction"] == 0.0
+    assert idqn["last"]["success_rate"]["mean"] == pytest.approx(np.mean([0.45, 0.25, 0.0, 0.425, 0.3]))
+    assert rule["seeds"] == [0, 1] and rule["seeds_are"] == "skill sets"
+    # of the 25 pairs (ties half): 1.0 and 1.0 beat all 5, 0.95 all 5, 0.9 four and ties one, 0.3 one
+    assert summary["prob_improvement"]["hero>idqn"]["p"] == pytest.approx((5 + 5 + 5 + 4.5 + 1) / 25)
+    assert set(summary["prob_improvement"]) == {"hero>idqn", "hero>rule"}
+    for name in ("table.md", "comparison.png", "profiles.png", "curves.png"):
+        assert (out / name).stat().st_size > 0
+    table = (out / "table.md").read_text()
+    assert "| hero | 5 | 0.95 [" in table  # the IQM of 5 runs: the middle 3 and "| rule | 2 skill sets |" in table
+    assert summary == json.loads((out / "summary.json").read_text())
+
+
+def test_compare_rewrites_only_the_readme_block_and_refuses_a_readme_without_markers(tmp_path):
+    from hero_sumo.compare import README_BEGIN, README_END
+
+    runs = [_fake_run(tmp_path / "runs", "hero", s, v, v) for s, v in enumerate([1.0, 0.9])]
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# r\nbefore\n{README_BEGIN}\n| stale |\n{README_END}\nafter\n")
+    cmd = [sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(tmp_path / "cmp"), "--readme", str(readme)]
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    text = readme.read_text()
+    assert "| stale |" not in text and "| hero | 2 |" in text and text.startswith("# r\nbefore\n") and text.endswith("after\n")
+    readme.write_text("no markers\n")
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "add them" in res.stderr
+    assert readme.read_text() == "no markers\n"  # untouched
+    bad = subprocess.run([sys.executable, "-m", "hero_sumo.compare", str(tmp_path)], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "error:" in bad.stderr
+    bad = subprocess.run([sys.executable, "-m", "hero_sumo.compare", "--algos", "dqn", str(runs[0])], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "unknown method" in bad.stderr
+
+
+def test_tuning_scores_the_second_half_of_the_validations_and_a_failed_run_loses(tmp_path):
+    from hero_sumo.compare import tuning_score
+
+    d = tmp_path / "run"
+    d.mkdir()
+    assert tuning_score(d) == -float("inf")
+    (d / "eval.json").write_text(json.dumps({"episodes": 0}))
+    (d / "validation.csv").write_text("stage,episode,val_success\nwarm_start,0,0.9\noption,50,0.0\noption,100,0.2\n"
+                                      "option,150,0.6\noption,200,1.0\n")
+    assert tuning_score(d) == pytest.approx(0.8)
+
+
+def test_compare_reports_the_runs_on_a_scenario_they_were_not_trained_on(tmp_path):
+    runs = [_fake_run(tmp_path / "runs", "hero", s, v, v) for s, v in enumerate([1.0, 0.9, 0.8])]
+    for d, v in zip(runs, [0.5, 0.0, 1.0], strict=True):
+        ev = json.loads((d / "eval.json").read_text())
+        (d / "eval_bend_heldout.json").write_text(json.dumps({**ev, "success_rate": v, "collision_rate": 1 - v}))
+    out = tmp_path / "cmp"
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(out),
+                          "--eval-on", "bend_heldout"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    held = json.loads((out / "summary.json").read_text())["transfer"]["bend_heldout"]["hero"]
+    assert held["seeds"] == [0, 1, 2] and held["success_rate"]["per_seed"] == [0.5, 0.0, 1.0]
+    assert held["learned_fraction"] == pytest.approx(1 / 3)
+    assert "On `bend_heldout` (not trained on):" in (out / "table.md").read_text()
