@@ -35,6 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="an env option (EnvConfig), e.g. --env observe_others=true; repeatable")
+    p.add_argument("--skills-env", action="append", default=[], metavar="KEY=VALUE",
+                   help="an env option of stage 1's training env only, e.g. --skills-env camera_noise=8 (domain "
+                        "randomisation); repeatable")
     p.add_argument("--learner", action="append", default=[], metavar="KEY=VALUE",
                    help="a learner option (the algorithm's config), e.g. --learner critic_lr=3e-4; repeatable")
     p.add_argument("--discount-unit", choices=["option_duration", "decision"],
@@ -93,12 +96,18 @@ def config_from_args(args):
     if args.discount_unit:
         overrides["discount_unit"] = args.discount_unit
     env_opts, learner_opts = parse_assignments(args.env, "env"), parse_assignments(args.learner, "learner")
-    if env_opts:
+    skills_env = parse_assignments(args.skills_env, "skills-env")
+    for opts in (env_opts, skills_env):
         try:
-            env_config(**env_opts)
+            env_config(**opts)
         except TypeError as exc:  # an unknown env option
             raise ValueError(str(exc)) from None
+    if env_opts:
         overrides["env"] = {"camera_size": 32, **env_opts}
+    if skills_env:
+        if args.skills:
+            raise ValueError("--skills-env shapes stage 1, which --skills skips; drop one of them")
+        overrides["skills_env"] = skills_env
     if learner_opts:
         overrides["learner"] = learner_opts
     cfg = make_config(args.scenario, args.preset, **overrides)

@@ -114,3 +114,49 @@ def test_randomisation_leaves_the_episode_starts_alone(plain):
     env.reset(seed=3)
     assert {a: (s.x, s.y) for a, s in env.unwrapped.cosim.learners.items()} == start
     env.close()
+
+
+def test_skills_env_reaches_stage_one_training_only(monkeypatch, tmp_path):
+    """``train --skills-env`` randomises stage 1's training env; the skills' validation and
+    evaluation stay nominal, and a wrong key or a --skills run is refused before anything runs."""
+    from hero_sumo.learn import sac, trainer
+    from hero_sumo.train import build_parser, config_from_args
+
+    def parse(*extra):
+        return config_from_args(build_parser().parse_args([str(MERGE), *extra]))
+
+    cfg = parse("--skills-env", "camera_noise=8", "--skills-env", "mass_scale=[0.8,1.2]", "--preset", "smoke")
+    assert cfg.skills_env == {"camera_noise": 8, "mass_scale": [0.8, 1.2]}
+    assert cfg.env == {"camera_size": 32}  # stage 2's env is untouched
+    with pytest.raises(ValueError, match="camera_nois"):
+        parse("--skills-env", "camera_nois=8")
+    with pytest.raises(ValueError, match="--skills"):
+        parse("--skills-env", "camera_noise=8", "--skills", __file__)
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_env(scenario, c, seed, **kw):
+        seen.append(kw)
+        raise Stop
+
+    monkeypatch.setattr(sac, "skill_env", fake_env)
+    with pytest.raises(Stop):
+        sac.train_skills(MERGE, cfg.sac, env_kw=cfg.skills_env)
+    assert seen[-1] == {"camera_noise": 8, "mass_scale": [0.8, 1.2]}
+    with pytest.raises(Stop):  # the evaluation: nominal unless asked
+        sac.evaluate_skills(MERGE, sac.SkillAgent(cfg.sac), episodes=1)
+    assert seen[-1] == {"options": (0, 1, 2), "time_limit": 10.0}
+
+    passed = {}
+
+    def fake_train(*a, **kw):
+        passed.update(kw)
+        raise Stop
+
+    monkeypatch.setattr(trainer, "train_skills", fake_train)
+    with pytest.raises(Stop):
+        trainer._stage_one(cfg, tmp_path, None, False, 0.0)
+    assert passed["env_kw"] == cfg.skills_env

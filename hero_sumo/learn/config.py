@@ -57,6 +57,9 @@ class TrainConfig:
     # every learner) or "decision" (γ per option-level step of the joint process, as results before 0.2)
     discount_unit: str = "option_duration"
     env: dict = field(default_factory=lambda: {"camera_size": 32})  # the skills' input size: 4x cheaper renders
+    # EnvConfig overrides of stage 1's training env only, e.g. domain randomisation; the skills'
+    # validation and evaluation (skills_eval.json) stay on the nominal env so sets compare
+    skills_env: dict = field(default_factory=dict)
     sac: SACConfig = field(default_factory=SACConfig)
     learner: dict = field(default_factory=dict)  # overrides of the algorithm's config dataclass
 

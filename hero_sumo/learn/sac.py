@@ -366,17 +366,18 @@ def _transition_parts(obs_a: dict, info_a: dict, size: int):
 
 
 def train_skills(scenario, cfg: SACConfig, seed: int = 0, log=None, progress=None, agent: SkillAgent | None = None,
-                 validate=None):
+                 validate=None, env_kw: dict | None = None):
     """Demonstrations -> behaviour cloning -> SAC. ``log(row)`` gets one dict per episode;
     ``progress(n)`` is told of robot-steps; ``validate(agent) -> score`` (higher is better), when
-    given, scores the cloned skills and the final ones, and the better are returned."""
+    given, scores the cloned skills and the final ones, and the better are returned. ``env_kw``:
+    EnvConfig overrides of the training env (e.g. domain randomisation)."""
     from .checkpoints import check_finite
 
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     agent = agent or SkillAgent(cfg)
     buf = replay_buffer(cfg)
-    env = skill_env(scenario, cfg, seed)
+    env = skill_env(scenario, cfg, seed, **(env_kw or {}))
     size = cfg.image_size
     total = cfg.demo_steps + cfg.sac_steps
     robot_steps, sac_steps_done, updates, episode = 0, 0, 0, 0
@@ -453,16 +454,18 @@ def train_skills(scenario, cfg: SACConfig, seed: int = 0, log=None, progress=Non
     return agent
 
 
-def evaluate_skills(scenario, agent: SkillAgent, episodes: int = 50, seed: int = 10_000) -> dict[str, float]:
+def evaluate_skills(scenario, agent: SkillAgent, episodes: int = 50, seed: int = 10_000,
+                    env_kw: dict | None = None) -> dict[str, float]:
     """Greedy skills on fixed seeds: lane keeping's mean |deviation| and lane change success.
 
     ``episodes`` episodes of each kind: 10 s of keep lane / slow down / accelerate, and 12 s of
-    lane changes (every lane change's outcome counts)."""
+    lane changes (every lane change's outcome counts). ``env_kw``: EnvConfig overrides of the
+    evaluation env (e.g. domain randomisation, drawn from the episode's seed)."""
     skills = LearnedSkills(agent)
     cfg = agent.cfg
     results = {}
     for kind, options, time_limit in (("keep", (0, 1, 2), 10.0), ("change", (3,), 12.0)):
-        env = skill_env(scenario, cfg, seed, options=options, time_limit=time_limit)
+        env = skill_env(scenario, cfg, seed, options=options, time_limit=time_limit, **(env_kw or {}))
         devs, outcomes, lane_width = [], {"success": 0, "fail": 0}, None
         try:
             for ep in range(episodes):

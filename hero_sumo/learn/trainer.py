@@ -94,7 +94,8 @@ def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0:
         log.row({**row, "time_s": time.perf_counter() - t0})
         bar.set_postfix(dev=f"{row.get('mean_abs_deviation', 0):.3f}", lc=row.get("lane_change_success", 0))
 
-    agent = train_skills(sc, cfg.sac, seed=cfg.seed, log=log_skill, progress=bar.update, validate=validate)
+    agent = train_skills(sc, cfg.sac, seed=cfg.seed, log=log_skill, progress=bar.update, validate=validate,
+                         env_kw=cfg.skills_env)
     bar.close()
     skill_eval = evaluate_skills(sc, agent, episodes=cfg.sac.eval_episodes)
     save_skills(agent, run_dir / "skills.pt", {"eval": skill_eval, "scenario": sc})
