@@ -116,10 +116,22 @@ def config_from_json(d: dict) -> TrainConfig:
 
 
 def skills_scenario_for(cfg: TrainConfig) -> str:
+    """Stage 1's scenario: ``skills_scenario`` when given; else ``skills_<stem>.sumocfg`` beside the
+    scenario; else ``skills.sumocfg`` beside it when that one is on the same network (skills learned
+    on another road, e.g. two lanes for a three-lane task, cannot drive this one); else the
+    scenario itself."""
+    from ..scenario import Scenario
+
     if cfg.skills_scenario:
         return cfg.skills_scenario
-    beside = Path(cfg.scenario).with_name("skills.sumocfg")
-    return str(beside) if beside.exists() else cfg.scenario
+    here = Path(Scenario.load(cfg.scenario).path)
+    own = here.with_name(f"skills_{here.stem}.sumocfg")
+    if own.exists():
+        return str(own)
+    beside = here.with_name("skills.sumocfg")
+    if beside.exists() and beside != here and Scenario.load(beside).net_file == Scenario.load(here).net_file:
+        return str(beside)
+    return str(here)
 
 
 def episode_seed(run_seed: int, episode: int, stream: int = 0) -> int:
