@@ -286,3 +286,25 @@ def test_compare_train_runs_the_series_and_a_second_call_skips_what_is_complete(
     second = _run(cmd)
     assert second.returncode == 0 and "start:" not in second.stdout  # nothing left to run
     assert json.loads((out / "summary.json").read_text()) == summary
+
+
+def test_a_committed_run_finds_its_skills_in_a_clone_at_another_path(tmp_path):
+    """config.json names the skills by the absolute path they had where the series ran; a clone
+    elsewhere finds the same file by its trailing parts under the run's ancestors."""
+    from hero_sumo.learn.config import make_config
+    from hero_sumo.learn.trainer import run_skills
+
+    clone = tmp_path / "clone"
+    skills = clone / "results" / "merge" / "skills" / "set-0" / "skills.pt"
+    run = clone / "results" / "merge" / "hero-s0"
+    skills.parent.mkdir(parents=True)
+    run.mkdir(parents=True)
+    skills.write_bytes(b"x")
+    cfg = make_config(str(MERGE), skills_file="/elsewhere/main/results/merge/skills/set-0/skills.pt")
+    assert run_skills(run, cfg) == skills.resolve()
+    (run / "skills.pt").write_bytes(b"y")  # a run's own copy comes first
+    assert run_skills(run, cfg) == (run / "skills.pt").resolve()
+    cfg.skills_file = "/elsewhere/main/results/merge/skills/set-7/skills.pt"
+    (run / "skills.pt").unlink()
+    with pytest.raises(FileNotFoundError, match="set-7"):
+        run_skills(run, cfg)

@@ -300,9 +300,26 @@ def trained_agents(cfg: TrainConfig) -> list[str]:
 
 
 def run_skills(run_dir, cfg: TrainConfig) -> Path:
-    """The skills a run used: its own copy, else the file it was given."""
-    own = Path(run_dir) / "skills.pt"
-    return own if own.exists() else Path(cfg.skills_file)
+    """The skills a run used: its own copy, else the file it was given, else that file found by its
+    trailing path parts under the run directory's ancestors (a committed series read from a clone
+    at another path: results/merge/skills/set-0/skills.pt)."""
+    run_dir = Path(run_dir).resolve()
+    own = run_dir / "skills.pt"
+    if own.exists():
+        return own
+    given = Path(cfg.skills_file) if cfg.skills_file else None
+    if given is None:
+        raise FileNotFoundError(f"{own}: the run has no skills.pt and its config.json names no skills_file")
+    if given.exists():
+        return given
+    parts = given.parts
+    for base in run_dir.parents:
+        for i in range(1, len(parts) - 1):  # at least the file and its folder
+            candidate = base.joinpath(*parts[i:])
+            if candidate.exists():
+                return candidate
+    raise FileNotFoundError(f"{given}: the skills this run used (config.json skills_file) are not here and no "
+                            f"file with its trailing path exists above {run_dir}; copy them to {own}")
 
 
 
