@@ -2,7 +2,10 @@
 
 Greedy evaluation of a run's best (or ``--checkpoint last``) checkpoint on fixed evaluation seeds;
 prints the paper's metrics and writes eval.json (eval_last.json for the last checkpoint;
-eval_<scenario>.json, eval_last_<scenario>.json when evaluated on another scenario)."""
+eval_<scenario>.json, eval_last_<scenario>.json when evaluated on another scenario). An evaluation
+over another number of episodes than the file already holds goes to eval_<N>ep.json (and so on)
+instead, so a quick look never replaces the run's 100-episode evaluation; ``--episodes 0 --video``
+only records the video."""
 
 from __future__ import annotations
 
@@ -24,10 +27,30 @@ def format_table(rows: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def _write_result(run_dir: Path, result: dict, args) -> Path:
+    """eval.json (or its variant) atomically; an existing file over another number of episodes
+    is kept and the result goes to <name>_<N>ep.json."""
+    stem = "eval" if args.checkpoint == "best" else "eval_last"
+    name = f"{stem}.json" if not args.scenario else f"{stem}_{Path(args.scenario).stem}.json"
+    path = run_dir / name
+    if path.exists():
+        prev = json.loads(path.read_text())
+        if prev.get("episodes") not in (None, result["episodes"]):
+            path = path.with_name(f"{path.stem}_{result['episodes']}ep.json")
+            print(f"{run_dir / name} holds {prev['episodes']} episodes and is kept", file=sys.stderr)
+        elif "timings" in prev:
+            result["timings"] = prev["timings"]  # the training's wall times stay with the run
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(result, indent=2))
+    os.replace(tmp, path)
+    print(f"written: {path}")
+    return path
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m hero_sumo.evaluate", description=__doc__)
     p.add_argument("run_dir")
-    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--episodes", type=int, default=100, help="evaluation episodes (0: none, with --video: only the video)")
     p.add_argument("--scenario", help="evaluate on another scenario than the one trained on")
     p.add_argument("--checkpoint", default="best", choices=["best", "last"])
     p.add_argument("--video", help="also write one greedy episode as .mp4 or .gif")
@@ -39,33 +62,31 @@ def main(argv=None) -> int:
     from .learn.trainer import evaluate_run, run_skills, trained_agents
 
     run_dir = Path(args.run_dir)
+    if args.episodes < 0 or (args.episodes == 0 and not args.video):
+        print("error: --episodes must be >= 1 (or 0 with --video: only the video)", file=sys.stderr)
+        return 2
     try:
         if not (run_dir / "config.json").exists():
             raise FileNotFoundError(f"{run_dir}: not a run directory (no config.json)")
         if args.scenario:
             Scenario.load(args.scenario)
-        result = evaluate_run(run_dir, episodes=args.episodes, scenario=args.scenario, checkpoint=args.checkpoint)
+        result = (evaluate_run(run_dir, episodes=args.episodes, scenario=args.scenario, checkpoint=args.checkpoint)
+                  if args.episodes else None)
     except (ScenarioError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    stem = "eval" if args.checkpoint == "best" else "eval_last"
-    name = f"{stem}.json" if not args.scenario else f"{stem}_{Path(args.scenario).stem}.json"
-    old = run_dir / name
-    if old.exists() and "timings" in (prev := json.loads(old.read_text())):
-        result["timings"] = prev["timings"]  # the training's wall times stay with the run
-    tmp = run_dir / f".{name}.tmp"
-    tmp.write_text(json.dumps(result, indent=2))
-    os.replace(tmp, run_dir / name)
-    rows = {f"{result['algo']} ({result['checkpoint']})": result}
-    if args.rule:
+    if result is not None:
+        _write_result(run_dir, result, args)
+    rows = {f"{result['algo']} ({result['checkpoint']})": result} if result is not None else {}
+    if args.rule and result is not None:
         from .learn.trainer import evaluate_rule_policy
 
         rule = evaluate_rule_policy(run_dir, episodes=args.episodes, scenario=args.scenario)
         rname = "eval_rule.json" if not args.scenario else f"eval_rule_{Path(args.scenario).stem}.json"
         (run_dir / rname).write_text(json.dumps(rule, indent=2))
         rows["rule policy (same skills)"] = rule
-    print(format_table(rows))
-    print(f"written: {run_dir / name}")
+    if rows:
+        print(format_table(rows))
     if args.video:
         from .learn.checkpoints import safe_load
         from .render import record_episode, write_video
@@ -75,7 +96,8 @@ def main(argv=None) -> int:
         env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg),
                          render_mode="rgb_array")
         learner = make_learner(cfg, env)
-        learner.load_state_dict(safe_load(run_dir / "checkpoints" / result["checkpoint"])["learner"])
+        ckpt = run_dir / "checkpoints" / f"{args.checkpoint}.pt"
+        learner.load_state_dict(safe_load(ckpt if ckpt.exists() else run_dir / "checkpoints" / "last.pt")["learner"])
 
         inner = getattr(env, "back", {})  # the env's own ids, when its learners were renamed to the policy's
 

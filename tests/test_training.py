@@ -83,12 +83,23 @@ def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path)
     stages = {r["stage"] for r in _rows(run_dir)}
     assert "skills" not in stages and "option" in stages
     mine = _copy(smoke_run, tmp_path)
-    first = _run(["hero_sumo.evaluate", str(mine), "--episodes", "2"])
-    assert first.returncode == 0, first.stderr[-2000:]
+    trained = json.loads((mine / "eval.json").read_text())  # the run's own evaluation: 3 episodes (smoke)
+    assert trained["episodes"] == 3
+    same = _run(["hero_sumo.evaluate", str(mine), "--episodes", "3"])
+    assert same.returncode == 0, same.stderr[-2000:]
+    assert "| hero" in same.stdout
     ev = json.loads((mine / "eval.json").read_text())
-    assert "| hero" in first.stdout and ev["episodes"] == 2
-    again = _run(["hero_sumo.evaluate", str(mine), "--episodes", "2"])
-    assert again.returncode == 0 and json.loads((mine / "eval.json").read_text()) == ev  # greedy on fixed seeds: the same numbers
+    assert ev == trained  # greedy on fixed seeds: the training's numbers again, its timings kept
+    # a quick look over fewer episodes keeps the run's evaluation and writes beside it
+    quick = _run(["hero_sumo.evaluate", str(mine), "--episodes", "2"])
+    assert quick.returncode == 0 and "is kept" in quick.stderr
+    assert json.loads((mine / "eval.json").read_text()) == ev
+    assert json.loads((mine / "eval_2ep.json").read_text())["episodes"] == 2
+    video = _run(["hero_sumo.evaluate", str(mine), "--episodes", "0", "--video", str(tmp_path / "one.gif")])
+    assert video.returncode == 0 and (tmp_path / "one.gif").stat().st_size > 1000
+    assert json.loads((mine / "eval.json").read_text()) == ev
+    nothing = _run(["hero_sumo.evaluate", str(mine), "--episodes", "0"])
+    assert nothing.returncode == 2 and "--video" in nothing.stderr
 
 
 def _weights_moved(run_dir, algo):
