@@ -214,11 +214,36 @@ class CoSim:
             traffic[vid] = VehicleState(x, y, yaw, speed, lane, info.length, info.width, info.type_id, info.color)
         self.traffic = traffic
 
+    SUMO_REPORT_MARGIN = 0.10  # m: a SUMO collision counts when the two are at most this much farther apart than touching
+
+    def _footprints(self) -> dict[str, tuple[float, float, float]]:
+        """(x, y, length) in network coordinates of every learner (Bullet's pose) and SUMO vehicle."""
+        out = {}
+        for vid in self.ids:
+            bx, by, _ = self.world.robots[vid].pose()
+            out[vid] = (*self.frame.to_net(bx, by), self.specs[vid].length)
+        for vid, v in self.traffic.items():
+            out[vid] = (v.x, v.y, v.length)
+        return out
+
+    def _sumo_report_holds(self, a: str, b: str, where: dict) -> bool:
+        """SUMO's report of a and b colliding, checked against where the two are. SUMO reports a
+        pair whose order along a lane flipped within a step (a robot moved to its start slot past
+        the vehicles in between, e.g. with shuffled starts) even when they are a metre apart: 11 of
+        30 shuffled starts of merge_traffic "collided" in the first steps, none unshuffled."""
+        if a not in where or b not in where:
+            return True  # a vehicle that left: nothing to check it against
+        (xa, ya, la), (xb, yb, lb) = where[a], where[b]
+        return math.hypot(xa - xb, ya - yb) <= (la + lb) / 2 + self.SUMO_REPORT_MARGIN
+
     def _observe_learners(self, state: SumoState, initial: bool = False) -> None:
         contacts = self.world.contacts()
         sumo_hits: dict[str, set[str]] = {}
-        if not initial:
+        if not initial and state.collisions:
+            where = self._footprints()
             for collider, victim, _ in state.collisions:
+                if not self._sumo_report_holds(collider, victim, where):
+                    continue
                 sumo_hits.setdefault(collider, set()).add(victim)
                 sumo_hits.setdefault(victim, set()).add(collider)
         learners = {}

@@ -2,8 +2,12 @@
 
 import math
 
+import numpy as np
 import pytest
+from conftest import ROOT
 from helpers import write_scenario
+
+import hero_sumo
 
 
 def test_sumo_follower_slows_behind_a_slow_learner(nets, tmp_path, cosim_factory):
@@ -86,3 +90,22 @@ def test_two_learners_touching_is_a_collision_for_both(nets, tmp_path, cosim_fac
         if state["a"].collision:
             break
     assert state["a"].collided_with == ["b"] and state["b"].collided_with == ["a"]
+
+
+def test_robots_dealt_other_start_slots_do_not_collide_with_what_they_passed():
+    """Shuffled starts move robots past each other and past SUMO's cars between their route file's
+    and their dealt positions; SUMO reports those order flips as collisions a metre apart. They are
+    not collisions: every first step of 12 shuffled merge_traffic starts (3 of them such flips) is
+    collision-free, and a real SUMO report still counts (test_a_collision_sumo_reports_is_a_collision)."""
+    env = hero_sumo.parallel_env(ROOT / "scenarios" / "merge_traffic.sumocfg", level="skill", seed=0, camera_size=32,
+                                 shuffle_starts=True, skill_sensors=())
+    flipped = 0
+    for seed in range(100000, 100012):
+        env.reset(seed=seed, options={"option": 0})
+        u = env.unwrapped
+        flipped += any(k != v for k, v in u.start_slots.items())
+        for _ in range(2):
+            _, _, term, _, infos = env.step({a: np.array([0.0, 0.0]) for a in env.agents})
+            assert not any(i["collision"] for i in infos.values()), (seed, {a: i["collided_with"] for a, i in infos.items()})
+    env.close()
+    assert flipped >= 6
