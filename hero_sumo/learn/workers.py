@@ -11,7 +11,7 @@ sequence of updates, and a worker seeds its action sampling from the episode's s
 Workers stream their records (transitions, the others' options, one "update" marker per
 option-level step) after every step, through a reader thread per worker into a queue, so a worker
 never waits on a full pipe and one that dies loses only its unfinished options. A worker that
-dies, or says nothing for ``timeout`` seconds (it hangs), is replaced; its episode is logged as
+dies, or, once started, says nothing for ``timeout`` seconds (it hangs), is replaced; its episode is logged as
 truncated and failed, and training goes on. ``RayCollector`` runs the same scheme on Ray actors
 (``pip install .[ray]``), whole episodes at a time. ``ValidationWorker`` runs the greedy
 validations of checkpoint selection in a process of its own, so the learner never waits on them.
@@ -115,6 +115,7 @@ def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
     env = option_env(None, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
     learner = make_learner(cfg, env)
     rec = _Recorder(learner)
+    conn.send(("ready", None, None, None))  # started: from now on the collector's timeout applies
     state = {"steps": 0, "task": {}}
     real_step = env.step
 
@@ -155,6 +156,7 @@ class _Worker:
         self.proc.start()
         child.close()
         self.inbox: queue.Queue = queue.Queue()
+        self.spoken = False  # a word came from it: until then it may still be starting (imports, SUMO, Bullet)
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
 
@@ -165,6 +167,10 @@ class _Worker:
             except (EOFError, OSError):
                 self.inbox.put(("dead", None, None, None))
                 return
+            if msg[0] == "ready":
+                self.spoken = True
+                continue
+            self.spoken = True
             self.inbox.put(msg)
 
     def send(self, task) -> bool:
@@ -188,6 +194,7 @@ class WorkersFailing(RuntimeError):
 
 
 MAX_FAILURES_IN_A_ROW = 3
+STARTUP_TIMEOUT = 120.0  # s a new worker has for its first word (a loaded machine starts it slowly), if above the timeout
 
 
 class RolloutCollector:
@@ -241,6 +248,10 @@ class RolloutCollector:
         losses: dict[str, list[float]] = {}
         result = None
         while result is None:
+            if not worker.spoken:  # a new worker: its start (imports, SUMO, Bullet) is not a hang
+                deadline = time.monotonic() + max(self.timeout, STARTUP_TIMEOUT)
+                while not worker.spoken and worker.inbox.empty() and time.monotonic() < deadline:
+                    time.sleep(0.05)
             try:
                 kind, ep, records, payload = worker.inbox.get(timeout=self.timeout)
             except queue.Empty:
