@@ -357,9 +357,7 @@ def ensure_skills(scenario: str, out: Path, skill_sets: int, parallel: int = 2, 
     ``train --skills-only --seed k``, stage 1 exactly as a full run does it) unless ``root`` is
     another comparison's; then the rule policy is evaluated with each on ``scenario``
     (OUT/skills/rule-K.json)."""
-    from .learn.config import EVAL_SEED0, make_config
-    from .learn.rollout import option_env
-    from .learn.sac import load_skills
+    from .learn.config import make_config
 
     own = root is None
     root = out / "skills" if own else root
@@ -374,18 +372,26 @@ def ensure_skills(scenario: str, out: Path, skill_sets: int, parallel: int = 2, 
     (out / "skills").mkdir(parents=True, exist_ok=True)
     for k in range(skill_sets):
         rule = out / "skills" / f"rule-{k}.json"
-        if rule.exists() or eval_episodes == 0:
-            continue
-        from .controllers import RulePolicy
-        from .policies import run_episodes
-
-        env = option_env(scenario, load_skills(skills_file(root, k)), cfg, seed=EVAL_SEED0)
-        try:
-            metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + eval_episodes))
-        finally:
-            env.close()
-        _atomic_text(rule, json.dumps({"algo": "rule", "skills": str(skills_file(root, k)), **metrics}, indent=2))
+        if not rule.exists() and eval_episodes:
+            _rule_row(rule, scenario, skills_file(root, k), cfg, eval_episodes, skills=str(skills_file(root, k)))
     return root
+
+
+def _rule_row(path: Path, scenario: str, skills_path: Path, cfg, episodes: int, **fields) -> None:
+    """The rule policy on the skills of ``skills_path`` in ``scenario`` (the runs' env ``cfg.env``), ``episodes`` of the
+    evaluation seeds, written to ``path`` with ``fields``."""
+    from .controllers import RulePolicy
+    from .learn.config import EVAL_SEED0
+    from .learn.rollout import option_env
+    from .learn.sac import load_skills
+    from .policies import run_episodes
+
+    env = option_env(scenario, load_skills(skills_path), cfg, seed=EVAL_SEED0)
+    try:
+        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
+    finally:
+        env.close()
+    _atomic_text(path, json.dumps({"algo": "rule", **fields, **metrics}, indent=2))
 
 
 def _env_options(extra: list[str] | None) -> dict:
@@ -428,9 +434,7 @@ def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, pa
                        skill_sets: int, skills_root: Path, extra: list[str] | None = None) -> None:
     """Every run's best checkpoint on each of ``scenarios`` (RUN/eval_<stem>.json, learners matched
     by role), and the rule policy there with each set of skills (OUT/skills/rule-K_<stem>.json)."""
-    from .learn.config import EVAL_SEED0, make_config
-    from .learn.rollout import option_env
-    from .learn.sac import load_skills
+    from .learn.config import make_config
 
     cmds = [(["hero_sumo.evaluate", str(d), "--scenario", sc, "--episodes", str(episodes)], d.parent / f".{d.name}.eval.log")
             for sc in scenarios for d in run_dirs if not (d / f"eval_{Path(sc).stem}.json").exists()]
@@ -440,17 +444,8 @@ def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, pa
         cfg.env = {**cfg.env, **_env_options(extra)}
         for k in range(skill_sets):
             rule = out / "skills" / f"rule-{k}_{Path(sc).stem}.json"
-            if rule.exists() or not skills_file(skills_root, k).exists():
-                continue
-            from .controllers import RulePolicy
-            from .policies import run_episodes
-
-            env = option_env(sc, load_skills(skills_file(skills_root, k)), cfg, seed=EVAL_SEED0)
-            try:
-                metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
-            finally:
-                env.close()
-            _atomic_text(rule, json.dumps({"algo": "rule", "scenario": sc, **metrics}, indent=2))
+            if not rule.exists() and skills_file(skills_root, k).exists():
+                _rule_row(rule, sc, skills_file(skills_root, k), cfg, episodes, scenario=sc)
 
 
 def chosen_values(path: Path, algo: str) -> dict:

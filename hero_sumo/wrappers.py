@@ -24,22 +24,53 @@ def role_order(sc: Scenario) -> list[str]:
                                                  sc.learner_ids.index(a)))
 
 
-class RenameAgents(ParallelEnv):
+class _Wrapper(ParallelEnv):
+    """One env seen through a wrapper: everything is the inner env's unless a subclass changes it."""
+
+    def __init__(self, env):
+        self.env = env
+        self.metadata, self.render_mode = env.metadata, env.render_mode
+        self.possible_agents = list(env.possible_agents)
+
+    @property
+    def agents(self):
+        return self.env.agents
+
+    @property
+    def unwrapped(self):
+        return self.env.unwrapped
+
+    def observation_space(self, agent):
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent):
+        return self.env.action_space(agent)
+
+    def reset(self, seed=None, options=None):
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, actions):
+        return self.env.step(actions)
+
+    def render(self):
+        return self.env.render()
+
+    def close(self):
+        self.env.close()
+
+
+class RenameAgents(_Wrapper):
     """The env with its learners known by other names: ``names`` maps the env's ids to them."""
 
     def __init__(self, env, names: dict[str, str]):
-        self.env, self.names = env, dict(names)
+        super().__init__(env)
+        self.names = dict(names)
         self.back = {v: k for k, v in self.names.items()}
-        self.metadata, self.render_mode = env.metadata, env.render_mode
         self.possible_agents = [self.names[a] for a in env.possible_agents]
 
     @property
     def agents(self):
         return [self.names[a] for a in self.env.agents]
-
-    @property
-    def unwrapped(self):
-        return self.env.unwrapped
 
     def observation_space(self, agent):
         return self.env.observation_space(self.back[agent])
@@ -57,12 +88,6 @@ class RenameAgents(ParallelEnv):
     def step(self, actions):
         inner = {self.back.get(a, a): v for a, v in actions.items()}  # the env's own ids pass too
         return tuple(self._out(d) for d in self.env.step(inner))
-
-    def render(self):
-        return self.env.render()
-
-    def close(self):
-        self.env.close()
 
 
 def matched(env, names: list[str]):
@@ -141,15 +166,13 @@ class ScenarioMix(ParallelEnv):
                 env.close()
 
 
-class FlattenObservations(ParallelEnv):
+class FlattenObservations(_Wrapper):
     """Each agent's Dict observation as one flat float32 Box (the keys in sorted order), for tools
     that take Box spaces only (SuperSuit's wrappers, vector-env adapters). ``keys`` gives the
     layout: ``[(key, start, stop), ...]``."""
 
     def __init__(self, env):
-        self.env = env
-        self.metadata, self.render_mode = env.metadata, env.render_mode
-        self.possible_agents = list(env.possible_agents)
+        super().__init__(env)
         self._spaces = {}
         for a in env.possible_agents:
             sp = env.observation_space(a)
@@ -163,19 +186,8 @@ class FlattenObservations(ParallelEnv):
             self.keys.append((k, start, start + n))
             start += n
 
-    @property
-    def agents(self):
-        return self.env.agents
-
-    @property
-    def unwrapped(self):
-        return self.env.unwrapped
-
     def observation_space(self, agent):
         return self._spaces[agent]
-
-    def action_space(self, agent):
-        return self.env.action_space(agent)
 
     @staticmethod
     def _flat(obs):
@@ -189,14 +201,8 @@ class FlattenObservations(ParallelEnv):
         obs, rew, term, trunc, infos = self.env.step(actions)
         return self._flat(obs), rew, term, trunc, infos
 
-    def render(self):
-        return self.env.render()
 
-    def close(self):
-        self.env.close()
-
-
-class NumericInfos(ParallelEnv):
+class NumericInfos(_Wrapper):
     """Each agent's infos reduced to a fixed set of numbers (``KEYS``), the same at reset and at
     every step: what TorchRL's PettingZooWrapper turns into tensor specs. The episode's summary,
     when the episode ends, goes to ``last_episode``."""
@@ -205,24 +211,8 @@ class NumericInfos(ParallelEnv):
             "steps", "time", "merger")
 
     def __init__(self, env):
-        self.env = env
-        self.metadata, self.render_mode = env.metadata, env.render_mode
-        self.possible_agents = list(env.possible_agents)
+        super().__init__(env)
         self.last_episode: dict | None = None
-
-    @property
-    def agents(self):
-        return self.env.agents
-
-    @property
-    def unwrapped(self):
-        return self.env.unwrapped
-
-    def observation_space(self, agent):
-        return self.env.observation_space(agent)
-
-    def action_space(self, agent):
-        return self.env.action_space(agent)
 
     def _numbers(self, infos):
         for i in infos.values():
@@ -237,9 +227,3 @@ class NumericInfos(ParallelEnv):
     def step(self, actions):
         obs, rew, term, trunc, infos = self.env.step(actions)
         return obs, rew, term, trunc, self._numbers(infos)
-
-    def render(self):
-        return self.env.render()
-
-    def close(self):
-        self.env.close()
