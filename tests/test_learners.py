@@ -1,5 +1,6 @@
 """The maths of the learners, checked on known numbers."""
 
+import copy
 import math
 
 import numpy as np
@@ -266,6 +267,39 @@ def test_batched_update_gives_the_losses_and_weights_of_separate_agents():
         for net, ref in ((hero.opp, r.opp), (hero.actor, r.actor), (hero.critic.net, r.critic)):
             for k, v in member_state(net, i).items():
                 assert torch.allclose(v, ref.state_dict()[k], atol=1e-5), (i, k)
+
+
+def test_member_adam_is_a_separate_adam_per_member_started_when_it_first_learns():
+    """Member 1 is inactive for the first two steps: it must then follow a torch Adam started at step 3;
+    a state saved and loaded mid-way continues exactly."""
+    from hero_sumo.learn.networks import BatchedLinear, MemberAdam
+
+    torch.manual_seed(0)
+    layer = BatchedLinear(2, 5, 3)
+    refs = [torch.nn.Linear(5, 3) for _ in range(2)]
+    for i, r in enumerate(refs):
+        r.weight.data, r.bias.data = layer.weight.data[i].T.clone(), layer.bias.data[i, 0].clone()
+    opt = MemberAdam(layer.parameters(), lr=0.01)
+    ref_opts = [torch.optim.Adam(r.parameters(), lr=0.01) for r in refs]
+    x = torch.randn(2, 16, 5)
+    for step in range(6):
+        active = torch.tensor([True, step >= 2])
+        opt.zero_grad(set_to_none=True)
+        (layer(x) ** 2).sum().backward()
+        opt.step(active)
+        for i, (r, ro) in enumerate(zip(refs, ref_opts, strict=True)):
+            if active[i]:
+                ro.zero_grad(set_to_none=True)
+                (r(x[i]) ** 2).sum().backward()
+                ro.step()
+        if step == 3:  # a checkpoint round trip: the moments continue from what was saved
+            state = copy.deepcopy(opt.state_dict())
+            opt = MemberAdam(layer.parameters(), lr=0.01)
+            opt.load_state_dict(state)
+    for i, r in enumerate(refs):
+        assert torch.allclose(layer.weight.data[i].T, r.weight.data, atol=1e-6)
+        assert torch.allclose(layer.bias.data[i, 0], r.bias.data, atol=1e-6)
+    assert opt.state[layer.weight]["step"].tolist() == [6.0, 4.0]
 
 
 def test_coma_baseline_is_the_expectation_over_the_policy():

@@ -149,10 +149,9 @@ def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor
     b, m, a = opp_probs.shape
     if m == 0:
         return (pi_next * q_target(obs_next, obs_next.new_zeros(b, 0))).sum(-1)
-    combos = torch.tensor(list(itertools.product(range(a), repeat=m)))  # (C, M)
-    c = len(combos)
-    weights = opp_probs[:, torch.arange(m)[None, :], combos].prod(-1)  # (B, C)
-    others = F.one_hot(combos, a).float().reshape(c, m * a)  # (C, M*A)
+    _, others = _joint_options(m, a)  # (C, M*A)
+    c = len(others)
+    weights = joint_weights(opp_probs)  # (B, C)
     if hasattr(q_target, "forward_combos"):
         q = q_target.forward_combos(obs_next, others)  # (B, C, A)
     else:
@@ -222,9 +221,17 @@ def expected_next_value_all(critic_t: HeroCritic, pi_next: torch.Tensor, opp_pro
                             obs_next: torch.Tensor) -> torch.Tensor:
     """:func:`expected_next_value` for all agents at once: pi_next (n, B, A), opp_probs (n, B, M, A)."""
     n, b, m, a = opp_probs.shape
-    combos, others = _joint_options(m, a)
-    weights = opp_probs[:, :, torch.arange(m)[None, :], combos].prod(-1)  # (n, B, C)
-    return (pi_next * critic_t.expected(obs_next, others, weights)).sum(-1)
+    _, others = _joint_options(m, a)
+    return (pi_next * critic_t.expected(obs_next, others, joint_weights(opp_probs))).sum(-1)
+
+
+def joint_weights(opp_probs: torch.Tensor) -> torch.Tensor:
+    """Π_j p_j(o_j) for every joint option, (..., M, A) -> (..., A^M), in the order of
+    ``itertools.product`` (the last agent's option varies fastest): M - 1 outer products."""
+    w = opp_probs[..., 0, :]
+    for j in range(1, opp_probs.shape[-2]):
+        w = (w[..., :, None] * opp_probs[..., j, None, :]).flatten(-2)
+    return w
 
 
 class Hero:

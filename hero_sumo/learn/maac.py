@@ -34,6 +34,7 @@ from .hero import choose_option
 from .networks import (
     BatchedLinear,
     MemberAdam,
+    adam,
     batched_mlp,
     clip_grad_norm_per_member_,
     log_softmax,
@@ -82,7 +83,7 @@ class AttentionCritic(nn.Module):
         for p in (self.key, self.query):
             nn.init.uniform_(p, -bound, bound)
         self.q = batched_mlp(n, [2 * hidden, hidden, N_OPTIONS], activation=nn.LeakyReLU)
-        self.last_attention: torch.Tensor | None = None
+        self._attention: torch.Tensor | None = None
 
     def shared_parameters(self):
         return [self.key, self.query, *self.value.parameters()]
@@ -104,25 +105,36 @@ class AttentionCritic(nn.Module):
         i-th block holding agent i's batch of joint observations and options -> (N, R, A)."""
         n, r = obs.shape[:2]
         i = torch.arange(n)
-        s_enc = F.leaky_relu(self.state_enc(obs[i, :, i]))  # (N, R, H): agent i encodes its own view
-        sa_in = torch.cat([obs, acts], -1).permute(2, 0, 1, 3).reshape(n, n * r, -1)  # encoder j sees agent j everywhere
-        sa_enc = F.leaky_relu(self.sa_enc(sa_in))  # (N_j, N_i R, H)
-        hid = sa_enc.shape[-1]
         h, d = self.heads, self.d
+        s_enc = F.leaky_relu(self.state_enc(obs[i, :, i]))  # (N, R, H): agent i encodes its own view
+        # encoder j sees agent j's observation and option in every block: W [s; o] = W_s s + W_o o,
+        # so no joint tensor is built; rows ordered (R, N_i)
+        enc, dim = self.sa_enc[0], obs.shape[-1]
+        sa_enc = torch.baddbmm(enc.bias, obs.transpose(0, 2).reshape(n, r * n, dim), enc.weight[:, :dim])
+        sa_enc = F.leaky_relu(sa_enc.baddbmm_(acts.transpose(0, 2).reshape(n, r * n, -1), enc.weight[:, dim:]))  # (N_j, R N_i, H)
+        hid = sa_enc.shape[-1]
+        # every head's projection as one matmul; rows (…, heads, d), so the heads concatenate for free
+        q = (s_enc @ self.query.transpose(0, 1).reshape(hid, h * d)).reshape(n, r, h, d)  # (N_i, R, heads, d)
+        k = (sa_enc @ self.key.transpose(0, 1).reshape(hid, h * d)).reshape(n, r, n, h, d)  # (N_j, R, N_i, heads, d)
+        v = F.leaky_relu(torch.addmm(self.value.bias.reshape(1, h * d), sa_enc.reshape(-1, hid),
+                                     self.value.weight.transpose(0, 1).reshape(hid, h * d))).reshape(n, r, n, h, d)
+        logits = (q.transpose(0, 1)[None] * k).sum(-1) / math.sqrt(d)  # (N_j, R, N_i, heads)
+        logits = logits.masked_fill(torch.eye(n, dtype=torch.bool)[:, None, :, None], float("-inf"))  # no self-attention
+        e = (logits - logits.amax(0, keepdim=True)).exp()
+        w = e / e.sum(0, keepdim=True)  # softmax over the other agents j
+        self._attention = w.detach()
+        x = (w[..., None] * v).sum(0)  # (R, N_i, heads, d)
+        return self.q(torch.cat([s_enc, x.transpose(0, 1).reshape(n, r, h * d)], -1))
 
-        def per_head(x, weight):  # (rows, H) @ every head's (H, d) at once -> (heads, rows, d)
-            return (x.reshape(-1, hid) @ weight.permute(1, 0, 2).reshape(hid, h * d)).reshape(-1, h, d).transpose(0, 1)
-
-        q = per_head(s_enc, self.query).reshape(h, 1, n, r, d)  # (heads, 1, N_i, R, d)
-        k = per_head(sa_enc, self.key).reshape(h, n, n, r, d)  # (heads, N_j, N_i, R, d)
-        v = F.leaky_relu(per_head(sa_enc, self.value.weight) + self.value.bias).reshape(h, n, n, r, d)
-        logits = (q * k).sum(-1) / math.sqrt(self.d)  # (heads, N_j, N_i, R)
-        logits = logits.masked_fill(torch.eye(n, dtype=torch.bool)[None, :, :, None], float("-inf"))  # no self-attention
-        w = F.softmax(logits, dim=1)  # over the other agents j
-        x = (w[..., None] * v).sum(1)  # (heads, N_i, R, d)
-        others = ~torch.eye(n, dtype=torch.bool)
-        self.last_attention = w.permute(3, 2, 1, 0)[:, others.T].reshape(r, n, n - 1, self.heads).transpose(2, 3)
-        return self.q(torch.cat([s_enc, x.permute(1, 2, 0, 3).reshape(n, r, -1)], -1))
+    @property
+    def last_attention(self) -> torch.Tensor | None:
+        """The attention of the last forward pass: (R, N_i, heads, N - 1), over the others j in order."""
+        if self._attention is None:
+            return None
+        n = self.n
+        others = ~torch.eye(n, dtype=torch.bool)  # (i, j)
+        w = self._attention.permute(1, 2, 3, 0)  # (R, N_i, heads, N_j)
+        return torch.stack([w[:, i, :, others[i]] for i in range(n)], 1)
 
 
 class MAAC(LearnerBase):
@@ -136,7 +148,7 @@ class MAAC(LearnerBase):
         self.critic_t = copy.deepcopy(self.critic).requires_grad_(False)
         self.policies = batched_mlp(n, [obs_dim, h, h, N_OPTIONS])
         self.policies_t = copy.deepcopy(self.policies).requires_grad_(False)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.critic_opt = adam(self.critic.parameters(), lr=cfg.critic_lr)
         self.pi_opt = MemberAdam(self.policies.parameters(), lr=cfg.pi_lr)
         self.modules = {"critic": self.critic, "critic_t": self.critic_t, "policies": self.policies,
                         "policies_t": self.policies_t, "critic_opt": self.critic_opt, "pi_opt": self.pi_opt}

@@ -127,33 +127,59 @@ def clip_grad_norm_per_member_(params, max_norm: float) -> torch.Tensor:
 class MemberAdam(torch.optim.Optimizer):
     """Adam for stacked parameters (leading dim = member), each member with its own step count:
     ``step(active)`` updates only the active members, so a member that starts learning later
-    is exactly a separate Adam started then (torch's Adam shares one step count per tensor)."""
+    is exactly a separate Adam started then (torch's Adam shares one step count per tensor).
+
+    A group's moments live in one flat tensor (the per-parameter state entries are views of it),
+    so a step is a dozen operations on that tensor, whatever the number of parameters."""
 
     def __init__(self, params, lr: float, betas=(0.9, 0.999), eps: float = 1e-8):
         super().__init__(params, {"lr": lr, "betas": betas, "eps": eps})
+        self._flat: dict[int, dict] = {}
+
+    def _flat_state(self, i: int, params: list[torch.Tensor]) -> dict:
+        """Group i's flat moments, built (from the per-parameter state, e.g. one just loaded) when
+        the state entries are not its views."""
+        fl = self._flat.get(i)
+        if fl is not None and all(self.state[p].get("m") is m for p, m in zip(params, fl["views"], strict=True)):
+            return fl
+        n, sizes = params[0].shape[0], [p.numel() for p in params]
+        m, v, step = torch.zeros(sum(sizes)), torch.zeros(sum(sizes)), torch.zeros(n)
+        old = self.state.get(params[0])
+        if old:
+            step.copy_(old["step"])
+        for p, pm, pv in zip(params, m.split(sizes), v.split(sizes), strict=True):
+            st = self.state[p]
+            pm, pv = pm.view(p.shape), pv.view(p.shape)
+            if st:
+                pm.copy_(st["m"])
+                pv.copy_(st["v"])
+            st.update(step=step, m=pm, v=pv)
+        member = torch.cat([torch.arange(n).repeat_interleave(p[0].numel()) for p in params])
+        fl = {"m": m, "v": v, "step": step, "member": member, "sizes": sizes, "views": [self.state[p]["m"] for p in params]}
+        self._flat[i] = fl
+        return fl
 
     @torch.no_grad()
     def step(self, active: torch.Tensor | None = None):
-        for group in self.param_groups:
+        for i, group in enumerate(self.param_groups):
+            params = [p for p in group["params"] if p.grad is not None]
+            if not params:
+                continue
+            if len(params) != len(group["params"]):
+                raise RuntimeError("MemberAdam: some parameters of a group have no gradient; zero them or give them their own optimizer")
             b1, b2 = group["betas"]
-            for p in group["params"]:
-                if p.grad is None:
-                    continue
-                st = self.state[p]
-                if not st:
-                    st["step"] = torch.zeros(p.shape[0])
-                    st["m"], st["v"] = torch.zeros_like(p), torch.zeros_like(p)
-                on = torch.ones(p.shape[0], dtype=torch.bool) if active is None else active.bool()
-                shape = (-1,) + (1,) * (p.dim() - 1)
-                st["step"] += on.float()
-                g = p.grad
-                mask = on.view(shape).to(p.dtype)
-                st["m"].mul_(1 - mask * (1 - b1)).add_(mask * (1 - b1) * g)
-                st["v"].mul_(1 - mask * (1 - b2)).add_(mask * (1 - b2) * g * g)
-                t = st["step"].clamp(min=1).view(shape)
-                bc1, bc2 = 1 - b1**t, 1 - b2**t
-                update = (st["m"] / bc1) / ((st["v"] / bc2).sqrt() + group["eps"])
-                p.sub_(mask * group["lr"] * update)
+            fl = self._flat_state(i, params)
+            on = torch.ones(params[0].shape[0]) if active is None else active.to(torch.float32)
+            fl["step"] += on
+            t = fl["step"].clamp(min=1)
+            member = fl["member"]
+            mask = on[member]
+            g = torch.cat([p.grad.reshape(-1) for p in params])
+            fl["m"].lerp_(g, mask * (1 - b1))  # m <- m + w (g - m): only the active members move
+            fl["v"].lerp_(g * g, mask * (1 - b2))
+            bc1, bc2 = (1 - b1**t)[member], (1 - b2**t)[member]
+            update = (fl["m"] / bc1).div_((fl["v"] / bc2).sqrt_().add_(group["eps"])).mul_(mask * group["lr"])
+            torch._foreach_sub_(params, [u.view(p.shape) for u, p in zip(update.split(fl["sizes"]), params, strict=True)])
 
 
 def member_state(module: nn.Module, i: int) -> dict[str, torch.Tensor]:
