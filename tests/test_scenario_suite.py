@@ -200,3 +200,29 @@ def test_stage_one_trains_on_the_road_of_the_task():
     for name, lanes in (("skills_three_lane", {0, 1, 2}), ("skills_s_bend", {0, 1})):  # a robot in every lane
         sc = Scenario.load(ROOT / "scenarios" / f"{name}.sumocfg")
         assert {spec.depart_lane for spec in sc.learners} == lanes and not sc.blocker_ids
+
+
+def test_stage_one_with_cars_in_view_keeps_a_car_close_ahead_without_collisions():
+    """skills_traffic: under the scripted skills (stage 1's teacher, every option drawn as stage 1
+    draws them) each episode brings a SUMO car within 1.2 m ahead of some robot, in its lane, and
+    no episode ends in a collision."""
+    from hero_sumo.learn.sac import SACConfig, skill_env
+
+    env = skill_env("skills_traffic", SACConfig(), seed=0, camera_size=32)
+    try:
+        for seed in range(3):
+            env.reset(seed=seed)
+            u, nearest, collided, steps = env.unwrapped, 9.0, False, 0
+            while env.agents:
+                expert = u.expert_actions()
+                _, _, _, _, infos = env.step({a: np.array(expert[a], np.float32) for a in env.agents})
+                steps += 1
+                for a, info in infos.items():
+                    collided |= info["collision"]
+                    me = u.cosim.learners[a]
+                    ahead = [v.x - me.x for v in u.cosim.traffic.values() if v.lane_id == me.lane_id and v.x > me.x]
+                    nearest = min([nearest, *ahead])
+            assert not collided and steps == 100, (seed, steps)
+            assert nearest < 1.2, (seed, nearest)
+    finally:
+        env.close()
