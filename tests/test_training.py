@@ -102,6 +102,21 @@ def test_stage_two_alone_with_given_skills_and_evaluate_cli(smoke_run, tmp_path)
     assert nothing.returncode == 2 and "--video" in nothing.stderr
 
 
+def test_a_mix_of_scenarios_trains_through_the_rollout_workers(smoke_run, tmp_path):
+    """--mix with the default worker process: the second scenario's SUMO runs in a server process,
+    a child of the worker (a daemonic worker could not have one: every episode on it failed)."""
+    run_dir = tmp_path / "mix"
+    out = _run(["hero_sumo.train", str(MERGE), "--mix", str(ROOT / "scenarios" / "s_bend.sumocfg"), "--preset", "smoke",
+                "--algo", "hero-noom", "--skills", str(smoke_run / "skills.pt"), "--run-dir", str(run_dir), "--episodes",
+                "6", "--eval-episodes", "2", "--no-progress"])
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "daemonic" not in out.stderr
+    rows = [r for r in _rows(run_dir) if r["stage"] == "option"]
+    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4, 5, 6]
+    assert not any(r["worker_failed"] in ("True", "1") for r in rows)
+    assert json.loads((run_dir / "config.json").read_text())["mix"] == [str(ROOT / "scenarios" / "s_bend.sumocfg")]
+
+
 def _weights_moved(run_dir, algo):
     """The last checkpoint's networks differ from the ones the run started from."""
     import torch

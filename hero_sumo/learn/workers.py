@@ -19,6 +19,7 @@ validations of checkpoint selection in a process of its own, so the learner neve
 
 from __future__ import annotations
 
+import atexit
 import io
 import multiprocessing as mp
 import os
@@ -152,8 +153,12 @@ class _Worker:
 
     def __init__(self, ctx, target, args):
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=target, args=(child, *args), daemon=True)
+        # not daemonic: a worker may need a child of its own (a second scenario of a mix gets its
+        # SUMO in a server process, libsumo holding one simulation per process); it is killed at
+        # exit if it is still running then, as a daemonic one would be
+        self.proc = ctx.Process(target=target, args=(child, *args), daemon=False)
         self.proc.start()
+        atexit.register(self._reap)
         child.close()
         self.inbox: queue.Queue = queue.Queue()
         self.spoken = False  # a word came from it: until then it may still be starting (imports, SUMO, Bullet)
@@ -183,10 +188,14 @@ class _Worker:
     def stop(self, wait: float = 10.0) -> None:
         self.send(None)
         self.proc.join(timeout=wait)
+        self._reap()
+        self.conn.close()
+        atexit.unregister(self._reap)
+
+    def _reap(self) -> None:
         if self.proc.is_alive():
             self.proc.kill()
             self.proc.join(timeout=5)
-        self.conn.close()
 
 
 class WorkersFailing(RuntimeError):
