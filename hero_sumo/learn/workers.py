@@ -161,7 +161,7 @@ class _Worker:
         atexit.register(self._reap)
         child.close()
         self.inbox: queue.Queue = queue.Queue()
-        self.spoken = False  # a word came from it: until then it may still be starting (imports, SUMO, Bullet)
+        self.started = threading.Event()  # a word came from it: until then it may still be starting (imports, SUMO, Bullet)
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
 
@@ -171,12 +171,11 @@ class _Worker:
                 msg = self.conn.recv()
             except (EOFError, OSError):
                 self.inbox.put(("dead", None, None, None))
+                self.started.set()  # nothing more to wait for
                 return
-            if msg[0] == "ready":
-                self.spoken = True
-                continue
-            self.spoken = True
-            self.inbox.put(msg)
+            self.started.set()
+            if msg[0] != "ready":
+                self.inbox.put(msg)
 
     def send(self, task) -> bool:
         try:
@@ -186,8 +185,12 @@ class _Worker:
             return False
 
     def stop(self, wait: float = 10.0) -> None:
+        """Ask it to finish; killed if it has not within ``wait`` seconds."""
         self.send(None)
         self.proc.join(timeout=wait)
+        self.kill()
+
+    def kill(self) -> None:
         self._reap()
         self.conn.close()
         atexit.unregister(self._reap)
@@ -257,10 +260,7 @@ class RolloutCollector:
         losses: dict[str, list[float]] = {}
         result = None
         while result is None:
-            if not worker.spoken:  # a new worker: its start (imports, SUMO, Bullet) is not a hang
-                deadline = time.monotonic() + max(self.timeout, STARTUP_TIMEOUT)
-                while not worker.spoken and worker.inbox.empty() and time.monotonic() < deadline:
-                    time.sleep(0.05)
+            worker.started.wait(max(self.timeout, STARTUP_TIMEOUT))  # a new worker's start is not a hang
             try:
                 kind, ep, records, payload = worker.inbox.get(timeout=self.timeout)
             except queue.Empty:
@@ -284,10 +284,7 @@ class RolloutCollector:
         return result, {k: float(np.mean(v)) for k, v in losses.items()}
 
     def _replace(self, w: int) -> None:
-        old = self.workers[w]
-        old.proc.kill()
-        old.proc.join(timeout=5)
-        old.conn.close()
+        self.workers[w].kill()
         self.restarts += 1
         self.workers[w] = self._spawn(w)
 
@@ -414,7 +411,7 @@ class ValidationWorker:
             self._restart()
 
     def _restart(self) -> None:
-        self.worker.proc.kill()
+        self.worker.kill()
         self.worker = _Worker(self.ctx, _validation_main, (self.cfg, self.skills_path))
         for episode, weights in sorted(self.pending.items()):
             self.worker.send((episode, weights))
