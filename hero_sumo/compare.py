@@ -404,6 +404,19 @@ def _complete(run_dir: Path) -> bool:
     return (run_dir / "eval.json").exists()
 
 
+class SeriesMismatch(ValueError):
+    """A complete run in --out that the series would skip although it was trained otherwise."""
+
+
+def _skills_set(run_dir: Path) -> str | None:
+    """The name of the set of skills (``set-K``) a run's config.json says it was trained on."""
+    try:
+        used = json.loads((run_dir / "config.json").read_text()).get("skills_file")
+    except (OSError, ValueError):
+        return None
+    return Path(used).parent.name if used else None
+
+
 def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete) -> None:
     """Run ``python -m hero_sumo.train ARGS --run-dir DIR`` for every job not yet ``done``,
     ``parallel`` at a time; an interrupted run resumes from its checkpoint."""
@@ -463,6 +476,12 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
               skill_sets: int = 3, extra: list[str] | None = None, eval_episodes: int = 100, skills_dir: Path | None = None,
               tuning: Path | None = None) -> list[Path]:
     """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced."""
+    stale = [f"{d} (trained on {used}, the series gives seed {seed} {want})" for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds)
+             for algo in algos if _complete(d := out / f"{algo}-s{seed}")
+             and (used := _skills_set(d)) != (want := skills_file(Path(), seed % skill_sets).parent.name)]
+    if stale:  # checked before anything is trained: skipping them would mix sets of skills silently
+        raise SeriesMismatch(f"complete runs trained on other skills than this series assigns them: {'; '.join(stale)}. "
+                             f"Move those runs out of {out}, or keep the --skill-sets they were trained with")
     out.mkdir(parents=True, exist_ok=True)
     root = ensure_skills(scenario, out, skill_sets, parallel, eval_episodes, extra, root=skills_dir)
     tuning = tuning or out / "tuning.json"
@@ -575,8 +594,12 @@ def main(argv=None) -> int:
         rec = tune(args.tune, args.out, args.algos, args.parallel, args.episodes, args.tuning_seeds, args.train_arg)
         print("tuning chose:", json.dumps(rec["chosen"]))
     if args.train:
-        runs += train_all(args.train, args.seeds, args.out, args.algos, args.parallel, args.episodes, args.skill_sets,
-                          args.train_arg, args.eval_episodes, args.skills_dir, args.tuning)
+        try:
+            runs += train_all(args.train, args.seeds, args.out, args.algos, args.parallel, args.episodes, args.skill_sets,
+                              args.train_arg, args.eval_episodes, args.skills_dir, args.tuning)
+        except SeriesMismatch as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     if args.tune and not args.train and not args.runs:
         return 0
     bad = [d for d in runs if not ((d / "config.json").exists() and (d / "eval.json").exists())]

@@ -126,3 +126,16 @@ def test_compare_reports_the_runs_on_a_scenario_they_were_not_trained_on(tmp_pat
     assert held["seeds"] == [0, 1, 2] and held["success_rate"]["per_seed"] == [0.5, 0.0, 1.0]
     assert held["learned_fraction"] == pytest.approx(1 / 3)
     assert "On `bend_heldout` (not trained on):" in (out / "table.md").read_text()
+
+
+def test_a_series_refuses_complete_runs_trained_on_another_set_of_skills_before_training_anything(tmp_path):
+    out = tmp_path / "cmp"
+    for seed in (0, 1):  # both trained on set 0, as a one-set series trains them
+        d = _fake_run(out, "hero", seed, 1.0, 1.0)
+        (d / "config.json").write_text(json.dumps({"algo": "hero", "seed": seed, "skills_file": str(out / "skills/set-0/skills.pt")}))
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", "--train", "scenarios/merge.sumocfg", "--seeds", "2",
+                          "--skill-sets", "3", "--algos", "hero", "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2
+    msg = res.stderr.strip().splitlines()
+    assert len(msg) == 1 and "hero-s1 (trained on set-0, the series gives seed 1 set-1)" in msg[0] and "hero-s0" not in msg[0]
+    assert not (out / "skills").exists()  # nothing was trained
