@@ -13,6 +13,7 @@ from hero_sumo.learn.hero import (
     SMDPAccumulator,
     expected_next_value,
     expected_next_value_all,
+    onehots,
 )
 from hero_sumo.learn.sac import SACConfig, SkillAgent, from_command, tanh_gaussian_log_prob, to_command
 from hero_sumo.options import Option
@@ -125,7 +126,8 @@ def test_opponent_model_fits_a_scripted_opponent():
         for agent in "abc":  # updates start once every agent holds transitions
             hero.store_opponents(agent, o, scripted(o))
             hero.store(agent, {"obs": o, "option": 0, "others": np.zeros(8, np.float32), "ret": 0.0,
-                               "next_obs": o, "k": 1, "done": 0.0, "next_joint": np.full(3, -1)})
+                               "next_obs": o, "k": 1, "done": 0.0, "next_joint": np.full(3, -1),
+                               "last_joint": np.full(3, -1)})
     for _ in range(300):
         stats = hero.update()
     test = rng.normal(size=(500, 12)).astype(np.float32)
@@ -439,6 +441,29 @@ def test_rollout_discounts_by_elapsed_control_steps_whoever_decides(unit):
         assert lane_change["k"] > 1.0 and all(tr["k"] == pytest.approx(1.0) for tr in partner[:-1])
     else:  # the lane change spans several of the partners' 5-step decisions
         assert lane_change["k"] >= 2 and all(tr["k"] == 1 for tr in partner[:-1])
+
+
+def test_the_ablations_target_sees_the_others_options_as_last_seen_even_when_they_decide_at_s_prime():
+    """learner_1 and learner_2 decide together every 5 steps: at the end of learner_1's option,
+    learner_2 decides too, so no option of its runs on (next_joint -1, what centralised targets
+    use), but it was last seen on option 0 (last_joint), which is what HERO's ablation target uses."""
+    import hero_sumo
+    from hero_sumo.learn.rollout import run_episode
+
+    env = hero_sumo.parallel_env("scenarios/merge.sumocfg", level="option", seed=0, time_limit=6.0)
+    rec = _Recorder({"learner_0": 3, "learner_1": 0, "learner_2": 1}, "option_duration")
+    run_episode(env, rec, seed=0, explore=False, train=True)
+    env.close()
+    partner = [tr for a, tr in rec.stored if a == "learner_1"]
+    assert len(partner) >= 3
+    for tr in partner:
+        assert tr["last_joint"].tolist() == [3, 0, 1]  # every option as last seen, the ended ones too
+        assert tr["next_joint"][2] == -1  # learner_2 decides at the same s' as learner_1
+    hero = Hero(["learner_0", "learner_1", "learner_2"], obs_dim=4, cfg=HeroConfig(), seed=0)
+    tr = partner[0]
+    hero.store("learner_1", {**tr, "obs": np.zeros(4, np.float32), "next_obs": np.zeros(4, np.float32)})
+    stored = hero.buffer.data["next_others"][hero.buffer.index["learner_1"], 0]
+    assert stored.tolist() == onehots([3, 1], 2).tolist()  # learner_0's running lane change, learner_2's ended option
 
 
 def test_idqn_epsilon_reaches_its_floor_within_the_run_and_is_logged():

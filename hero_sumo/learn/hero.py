@@ -304,9 +304,10 @@ class Hero:
         return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
 
     def store(self, agent: str, tr: dict) -> None:
-        """An SMDP transition; ``next_others``: the others' options as they ran at s' (-1: none)."""
+        """An SMDP transition; ``next_others``: the others' options as last seen at s' (``last_joint``:
+        a running option, or for an agent deciding at s' the one that just ended; -1: none yet)."""
         self.buffer.add(agent, **{k: tr[k] for k in self.buffer.data if k != "next_others"},
-                        next_others=onehots([o for j, o in enumerate(tr["next_joint"]) if j != self.agents.index(agent)], self.m))
+                        next_others=onehots([o for j, o in enumerate(tr["last_joint"]) if j != self.agents.index(agent)], self.m))
 
     def store_opponents(self, agent: str, obs: np.ndarray, others_idx: np.ndarray) -> None:
         self.opp_buffer.add(agent, obs=obs, others_idx=others_idx)

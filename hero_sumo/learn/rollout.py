@@ -24,8 +24,10 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
     teacher acts and its choices go to ``learner.store_demo``.
 
     A transition also records, at s', which of the others' options still run (``next_running``)
-    and which those are (``next_joint``): a centralised target keeps them instead of drawing new
-    ones for agents that are not deciding."""
+    and which those are (``next_joint``, -1 for an agent deciding at s'): a centralised target
+    keeps them instead of drawing new ones for agents that are not deciding; and every agent's
+    option as last seen at s' (``last_joint``: for an agent deciding there, the one that just
+    ended), what a learner without an opponent model knows of the others at s'."""
     obs, infos = env.reset(seed=seed)
     agents = list(env.possible_agents)
     m = len(agents) - 1
@@ -61,7 +63,8 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
             flat[a] = learner.featurize(obs[a])
         still = np.array([0.0 if infos[b]["needs_decision"] else 1.0 for b in agents], np.float32)
         after = {"all_next_obs": np.concatenate([flat[b] for b in agents]), "next_running": still,
-                 "next_joint": np.array([running[b] if still[j] else -1 for j, b in enumerate(agents)], np.int64)}
+                 "next_joint": np.array([running[b] if still[j] else -1 for j, b in enumerate(agents)], np.int64),
+                 "last_joint": np.array([running[b] for b in agents], np.int64)}  # as last seen: an ended option too
         for a in agents:
             if ended or infos[a]["needs_decision"]:
                 tr = acc[a].close(flat[a], terminated, after)
