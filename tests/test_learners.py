@@ -464,6 +464,12 @@ def test_the_ablations_target_sees_the_others_options_as_last_seen_even_when_the
     hero.store("learner_1", {**tr, "obs": np.zeros(4, np.float32), "next_obs": np.zeros(4, np.float32)})
     stored = hero.buffer.data["next_others"][hero.buffer.index["learner_1"], 0]
     assert stored.tolist() == onehots([3, 1], 2).tolist()  # learner_0's running lane change, learner_2's ended option
+    running = Hero(["learner_0", "learner_1", "learner_2"], obs_dim=4, cfg=HeroConfig(others_at_next="running"), seed=0)
+    running.store("learner_1", {**tr, "obs": np.zeros(4, np.float32), "next_obs": np.zeros(4, np.float32)})
+    stored = running.buffer.data["next_others"][running.buffer.index["learner_1"], 0]
+    assert stored.tolist() == onehots([3, -1], 2).tolist()  # the variant: learner_2 decides at s', no option
+    with pytest.raises(ValueError, match="others_at_next"):
+        Hero(["a", "b"], obs_dim=4, cfg=HeroConfig(others_at_next="stale"), seed=0)
 
 
 def test_idqn_epsilon_reaches_its_floor_within_the_run_and_is_logged():

@@ -16,7 +16,9 @@ The actor follows the policy gradient with the critic (paper eq. for ∇J), in i
 Σ_o π(o|s) Q(s, o, o_-i) (the same expectation with lower variance), plus an entropy bonus.
 
 ``opponent_model=False`` is the ablation "hero-noom": the actor sees no predictions and the
-target uses the others' options as last observed. The two uses the paper claims are ablated on
+target uses the others' options as last observed (``others_at_next="last_seen"``: for an agent
+deciding at s', the option that just ended; ``"running"``, a variant: only the options still
+running at s', no option, i.e. zeros, for an agent deciding there). The two uses the paper claims are ablated on
 their own too: ``model_in_actor=False`` ("hero-noom-actor": the model trains and shapes only the
 target) and ``model_in_target=False`` ("hero-noom-target": the actor sees the predictions, the
 target takes the others' options as last observed).
@@ -72,9 +74,17 @@ class HeroConfig:
     opponent_model: bool = True  # False: no opponent model at all ("hero-noom")
     model_in_actor: bool = True  # the actor sees the model's predictions (False: "hero-noom-actor")
     model_in_target: bool = True  # the TD target's expectation is over the model (False: "hero-noom-target")
+    # where the target does not use the model: the others' options at s' as "last_seen" (a running
+    # option, or for an agent deciding at s' the one that just ended) or "running" (only the options
+    # still running at s'; zeros for an agent deciding there: the hero-noom runs of before that fix)
+    others_at_next: str = "last_seen"
     exact_max: int = 256  # enumerate joint opponent options up to this many
     lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
     imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
+
+    def __post_init__(self):
+        if self.others_at_next not in ("last_seen", "running"):
+            raise ValueError(f"others_at_next must be 'last_seen' or 'running', got {self.others_at_next!r}")
 
 
 def flatten_obs(o: dict, sectors: int = 0) -> np.ndarray:
@@ -304,10 +314,11 @@ class Hero:
         return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
 
     def store(self, agent: str, tr: dict) -> None:
-        """An SMDP transition; ``next_others``: the others' options as last seen at s' (``last_joint``:
-        a running option, or for an agent deciding at s' the one that just ended; -1: none yet)."""
+        """An SMDP transition; ``next_others``: the others' options at s' as ``others_at_next`` says
+        (``last_joint``: as last seen; ``next_joint``: only those still running; -1: none)."""
+        at_next = tr["last_joint"] if self.cfg.others_at_next == "last_seen" else tr["next_joint"]
         self.buffer.add(agent, **{k: tr[k] for k in self.buffer.data if k != "next_others"},
-                        next_others=onehots([o for j, o in enumerate(tr["last_joint"]) if j != self.agents.index(agent)], self.m))
+                        next_others=onehots([o for j, o in enumerate(at_next) if j != self.agents.index(agent)], self.m))
 
     def store_opponents(self, agent: str, obs: np.ndarray, others_idx: np.ndarray) -> None:
         self.opp_buffer.add(agent, obs=obs, others_idx=others_idx)
