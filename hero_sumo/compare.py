@@ -285,13 +285,16 @@ def _atomic_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def rule_rows(out: Path, stem: str | None = None) -> list[dict]:
+def rule_rows(out: Path, stem: str | None = None, run_dirs: list[Path] | None = None) -> list[dict]:
     """The rule policy's evaluations, one per set of skills (OUT/skills/rule-K.json, or
-    rule-K_<stem>.json on another scenario)."""
+    rule-K_<stem>.json on another scenario); with ``run_dirs``, only the sets those runs were
+    trained on (all, where a run's config.json names no set-K)."""
+    used = {_skills_set(d) for d in run_dirs or []}
+    keep = None if not used or None in used or not all(u.startswith("set-") for u in used) else used
     rows = []
     for f in sorted((out / "skills").glob("rule-*.json")):
         k, _, where = f.stem[len("rule-"):].partition("_")
-        if (where or None) == stem:
+        if (where or None) == stem and (keep is None or f"set-{k}" in keep):
             rows.append({**json.loads(f.read_text()), "skill_set": int(k)})
     return rows
 
@@ -309,7 +312,7 @@ def transfer(run_dirs: list[Path], out: Path, stem: str) -> dict:
         runs.sort(key=lambda r: r[0])
         res[algo] = {"seeds": [s for s, _ in runs], **_block([e for _, e in runs], seed=0),
                      "episodes": sorted({e["episodes"] for _, e in runs})}
-    rows = rule_rows(out, stem)
+    rows = rule_rows(out, stem, run_dirs)
     if rows:
         res["rule"] = {"seeds": [r["skill_set"] for r in rows], "seeds_are": "skill sets", **_block(rows, seed=0),
                        "episodes": sorted({r["episodes"] for r in rows})}
@@ -330,7 +333,7 @@ def transfer_table(stem: str, res: dict) -> str:
 
 def write(run_dirs: list[Path], out: Path, eval_on: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    summary = summarize(run_dirs, rule_rows(out))
+    summary = summarize(run_dirs, rule_rows(out, run_dirs=run_dirs))
     stems = [Path(sc).stem for sc in eval_on or []]
     if stems:
         summary["transfer"] = {stem: transfer(run_dirs, out, stem) for stem in stems}

@@ -139,3 +139,22 @@ def test_a_series_refuses_complete_runs_trained_on_another_set_of_skills_before_
     msg = res.stderr.strip().splitlines()
     assert len(msg) == 1 and "hero-s1 (trained on set-0, the series gives seed 1 set-1)" in msg[0] and "hero-s0" not in msg[0]
     assert not (out / "skills").exists()  # nothing was trained
+
+
+def test_the_rule_row_holds_the_sets_of_skills_the_runs_were_trained_on(tmp_path):
+    out = tmp_path / "cmp"
+    runs = []
+    for seed, v in enumerate([1.0, 0.5]):
+        d = _fake_run(tmp_path / "runs", "hero", seed, v, v)
+        (d / "config.json").write_text(json.dumps({"algo": "hero", "seed": seed, "skills_file": str(out / "skills/set-0/skills.pt")}))
+        runs.append(d)
+    (out / "skills").mkdir(parents=True)
+    for k, v in enumerate([0.9, 0.2, 0.3]):  # sets 1 and 2 trained for a later series, no run on them
+        (out / "skills" / f"rule-{k}.json").write_text(json.dumps({"algo": "rule", "episodes": 100, "success_rate": v,
+                                                                  "collision_rate": 0.1, "off_road_rate": 0.0,
+                                                                  "mean_speed": 0.1, "mean_episode_reward": 15.0}))
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(out)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rule = json.loads((out / "summary.json").read_text())["algos"]["rule"]
+    assert rule["seeds"] == [0] and rule["success_rate"]["per_seed"] == [0.9]
