@@ -479,7 +479,7 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
               skill_sets: int = 3, extra: list[str] | None = None, eval_episodes: int = 100, skills_dir: Path | None = None,
               tuning: Path | None = None) -> list[Path]:
     """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced."""
-    stale = [f"{d} (trained on {used}, the series gives seed {seed} {want})" for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds)
+    stale = [f"{d} (trained on {used or 'skills of its own stage 1'}, the series gives seed {seed} {want})" for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds)
              for algo in algos if _complete(d := out / f"{algo}-s{seed}")
              and (used := _skills_set(d)) != (want := skills_file(Path(), seed % skill_sets).parent.name)]
     if stale:  # checked before anything is trained: skipping them would mix sets of skills silently
