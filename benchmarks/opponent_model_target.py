@@ -59,7 +59,7 @@ def measure(run: Path, samples: int) -> dict:
     with torch.no_grad():
         opp = learner.opp_probs(t["next_obs"])  # (N, B, M, A)
         seen = t["next_others"].reshape(*opp.shape)  # one-hots; zeros for an agent deciding at s'
-        known = seen.sum(-1).min(-1).values > 0
+        k = seen.sum(-1).min(-1).values > 0  # every other's option known at s'
         unchanged = (t["others"] == t["next_others"]).all(-1)
         p_each = (opp * seen).sum(-1)
         acc = (opp.argmax(-1) == seen.argmax(-1)).float().mean(-1)
@@ -67,7 +67,6 @@ def measure(run: Path, samples: int) -> dict:
         v_model = expected_next_value_all(learner.critic_target, pi_next, opp, t["next_obs"])
         v_seen = (pi_next * learner.critic_target(t["next_obs"], t["next_others"])).sum(-1)
         q = learner.critic(t["obs"], t["others"]).gather(-1, t["option"].long()[..., None]).squeeze(-1)
-    k = known
     return {"algo": cfg.algo, "seed": cfg.seed, "transitions_per_agent": n, "options": N_OPTIONS,
             "known": round(float(k.float().mean()), 3), "unchanged": round(float(unchanged[k].float().mean()), 3),
             "p_each": round(float(p_each[k].mean()), 3), "p_joint": round(float(p_each.prod(-1)[k].mean()), 3),

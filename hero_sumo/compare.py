@@ -290,7 +290,7 @@ def rule_rows(out: Path, stem: str | None = None, run_dirs: list[Path] | None = 
     rule-K_<stem>.json on another scenario); with ``run_dirs``, only the sets those runs were
     trained on (all, where a run's config.json names no set-K)."""
     used = {_skills_set(d) for d in run_dirs or []}
-    keep = None if not used or None in used or not all(u.startswith("set-") for u in used) else used
+    keep = used if used and all(u and u.startswith("set-") for u in used) else None
     rows = []
     for f in sorted((out / "skills").glob("rule-*.json")):
         k, _, where = f.stem[len("rule-"):].partition("_")

@@ -34,10 +34,10 @@ def test_probability_of_improvement():
     assert 0.0 <= p["ci95"][0] <= p["p"] <= p["ci95"][1] <= 1.0
 
 
-def _fake_run(root, algo, seed, success, last_success):
+def _fake_run(root, algo, seed, success, last_success, skills_file="skills.pt"):
     d = root / f"{algo}-s{seed}"
     d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"algo": algo, "seed": seed, "skills_file": "skills.pt"}))
+    (d / "config.json").write_text(json.dumps({"algo": algo, "seed": seed, "skills_file": str(skills_file)}))
     for name, s in (("eval.json", success), ("eval_last.json", last_success)):
         (d / name).write_text(json.dumps({"algo": algo, "episodes": 100, "success_rate": s, "collision_rate": 1.0 - s,
                                           "off_road_rate": 0.0, "mean_speed": 0.1, "mean_episode_reward": 20 * s,
@@ -46,15 +46,20 @@ def _fake_run(root, algo, seed, success, last_success):
     return d
 
 
+def _rule_file(out, k, success):
+    """OUT/skills/rule-K.json, as ensure_skills writes it."""
+    (out / "skills" / f"rule-{k}.json").write_text(json.dumps({"algo": "rule", "episodes": 100, "success_rate": success,
+                                                              "collision_rate": 0.1, "off_road_rate": 0.0,
+                                                              "mean_speed": 0.1, "mean_episode_reward": 15.0}))
+
+
 def test_compare_writes_the_summary_a_reviewer_asks_for(tmp_path):
     runs = [_fake_run(tmp_path / "runs", "hero", s, v, v) for s, v in enumerate([1.0, 0.95, 0.9, 1.0, 0.3])]
     runs += [_fake_run(tmp_path / "runs", "idqn", s, v, v / 2) for s, v in enumerate([0.9, 0.5, 0.0, 0.85, 0.6])]
     out = tmp_path / "cmp"
     (out / "skills").mkdir(parents=True)
     for k, v in enumerate([0.9, 0.8]):
-        (out / "skills" / f"rule-{k}.json").write_text(json.dumps({"algo": "rule", "episodes": 100, "success_rate": v,
-                                                                  "collision_rate": 0.1, "off_road_rate": 0.0,
-                                                                  "mean_speed": 0.1, "mean_episode_reward": 15.0}))
+        _rule_file(out, k, v)
     res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(out)], cwd=ROOT,
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -131,8 +136,7 @@ def test_compare_reports_the_runs_on_a_scenario_they_were_not_trained_on(tmp_pat
 def test_a_series_refuses_complete_runs_trained_on_another_set_of_skills_before_training_anything(tmp_path):
     out = tmp_path / "cmp"
     for seed in (0, 1):  # both trained on set 0, as a one-set series trains them
-        d = _fake_run(out, "hero", seed, 1.0, 1.0)
-        (d / "config.json").write_text(json.dumps({"algo": "hero", "seed": seed, "skills_file": str(out / "skills/set-0/skills.pt")}))
+        _fake_run(out, "hero", seed, 1.0, 1.0, skills_file=out / "skills/set-0/skills.pt")
     res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", "--train", "scenarios/merge.sumocfg", "--seeds", "2",
                           "--skill-sets", "3", "--algos", "hero", "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 2
@@ -143,16 +147,11 @@ def test_a_series_refuses_complete_runs_trained_on_another_set_of_skills_before_
 
 def test_the_rule_row_holds_the_sets_of_skills_the_runs_were_trained_on(tmp_path):
     out = tmp_path / "cmp"
-    runs = []
-    for seed, v in enumerate([1.0, 0.5]):
-        d = _fake_run(tmp_path / "runs", "hero", seed, v, v)
-        (d / "config.json").write_text(json.dumps({"algo": "hero", "seed": seed, "skills_file": str(out / "skills/set-0/skills.pt")}))
-        runs.append(d)
+    runs = [_fake_run(tmp_path / "runs", "hero", seed, v, v, skills_file=out / "skills/set-0/skills.pt")
+            for seed, v in enumerate([1.0, 0.5])]
     (out / "skills").mkdir(parents=True)
     for k, v in enumerate([0.9, 0.2, 0.3]):  # sets 1 and 2 trained for a later series, no run on them
-        (out / "skills" / f"rule-{k}.json").write_text(json.dumps({"algo": "rule", "episodes": 100, "success_rate": v,
-                                                                  "collision_rate": 0.1, "off_road_rate": 0.0,
-                                                                  "mean_speed": 0.1, "mean_episode_reward": 15.0}))
+        _rule_file(out, k, v)
     res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(out)], cwd=ROOT,
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
