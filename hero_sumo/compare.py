@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import csv
 import json
+import math
 import os
 import subprocess
 import sys
@@ -420,6 +421,20 @@ def _skills_set(run_dir: Path) -> str | None:
     return Path(used).parent.name if used else None
 
 
+def _learner_values(run_dir: Path) -> dict:
+    """The learner values a run's config.json says it was trained with (learner_resolved)."""
+    try:
+        return json.loads((run_dir / "config.json").read_text()).get("learner_resolved", {})
+    except (OSError, ValueError):
+        return {}
+
+
+def _differs(a, b) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return not math.isclose(a, b, rel_tol=1e-9)
+    return a != b
+
+
 def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete) -> None:
     """Run ``python -m hero_sumo.train ARGS --run-dir DIR`` for every job not yet ``done``,
     ``parallel`` at a time; an interrupted run resumes from its checkpoint."""
@@ -479,15 +494,22 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
               skill_sets: int = 3, extra: list[str] | None = None, eval_episodes: int = 100, skills_dir: Path | None = None,
               tuning: Path | None = None) -> list[Path]:
     """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced."""
-    stale = [f"{d} (trained on {used or 'skills of its own stage 1'}, the series gives seed {seed} {want})" for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds)
-             for algo in algos if _complete(d := out / f"{algo}-s{seed}")
-             and (used := _skills_set(d)) != (want := skills_file(Path(), seed % skill_sets).parent.name)]
-    if stale:  # checked before anything is trained: skipping them would mix sets of skills silently
-        raise SeriesMismatch(f"complete runs trained on other skills than this series assigns them: {'; '.join(stale)}. "
-                             f"Move those runs out of {out}, or keep the --skill-sets they were trained with")
+    tuning = tuning or out / "tuning.json"
+    stale = []  # checked before anything is trained: skipping these would mix skills or learner values silently
+    for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds):
+        for algo in algos:
+            if not _complete(d := out / f"{algo}-s{seed}"):
+                continue
+            if (used := _skills_set(d)) != (want := skills_file(Path(), seed % skill_sets).parent.name):
+                stale.append(f"{d} (trained on {used or 'skills of its own stage 1'}, the series gives seed {seed} {want})")
+            had = _learner_values(d)
+            if off := [f"{k}={had.get(k)} not {v}" for k, v in chosen_values(tuning, algo).items() if _differs(had.get(k), v)]:
+                stale.append(f"{d} (trained with {', '.join(off)} of {tuning})")
+    if stale:
+        raise SeriesMismatch(f"complete runs trained otherwise than this series trains them: {'; '.join(stale)}. "
+                             f"Move those runs out of {out}, or keep the --skill-sets and --tuning they were trained with")
     out.mkdir(parents=True, exist_ok=True)
     root = ensure_skills(scenario, out, skill_sets, parallel, eval_episodes, extra, root=skills_dir)
-    tuning = tuning or out / "tuning.json"
     jobs = []
     for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds):
         for algo in algos:
@@ -514,7 +536,7 @@ def tune(scenario: str, out: Path, algos: list[str], parallel: int, episodes: in
          extra: list[str] | None = None) -> dict:
     """The coordinate search of ``TUNING`` for each method family, on skills set 0 and tuning seeds;
     writes OUT/tuning.json with the grid, every run's score and the chosen values."""
-    root = ensure_skills(scenario, out, 1, parallel, 0, extra)
+    skills_root = ensure_skills(scenario, out, 1, parallel, 0, extra)
     families = sorted({tuning_family(a) for a in algos}, key=ALGO_ORDER.index)
     root = out / "tuning"
     root.mkdir(parents=True, exist_ok=True)
@@ -522,7 +544,7 @@ def tune(scenario: str, out: Path, algos: list[str], parallel: int, episodes: in
                                             for f in families},
               "lr_keys": {f: TUNING[f]["lr"] for f in families}, "seeds": list(range(TUNING_SEED0, TUNING_SEED0 + tuning_seeds)),
               "score": "mean greedy validation success over the second half of a run's validations (validation seeds)",
-              "skills": str(skills_file(root, 0)), "runs": {}, "chosen": {}}
+              "skills": str(skills_file(skills_root, 0)), "runs": {}, "chosen": {}}
 
     def run_dir(fam, values, seed):
         tag = "-".join(f"{k}{v:g}" for k, v in sorted(values.items()))

@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -157,3 +158,55 @@ def test_the_rule_row_holds_the_sets_of_skills_the_runs_were_trained_on(tmp_path
     assert res.returncode == 0, res.stderr[-2000:]
     rule = json.loads((out / "summary.json").read_text())["algos"]["rule"]
     assert rule["seeds"] == [0] and rule["success_rate"]["per_seed"] == [0.9]
+
+
+def test_tuning_runs_the_grid_on_the_comparisons_skills_and_keeps_a_knob_only_when_it_scores_higher(tmp_path, monkeypatch):
+    import hero_sumo.compare as compare
+
+    out = tmp_path / "cmp"
+    (out / "skills/set-0").mkdir(parents=True)
+    for name in ("skills.pt", "skills_eval.json"):  # set 0 trained: tuning trains no skills
+        (out / "skills/set-0" / name).write_text("{}")
+    score = {"idqn": lambda v: {3e-3: 0.5}.get(v["lr"], 0.1) + (0.2 if v.get("eps_decay_fraction") == 0.25 else 0.0),
+             "mappo": lambda v: {3e-4: 0.4}.get(v["lr"], 0.0) - (0.3 if v.get("entropy_coef") == 0.05 else 0.0)}
+    launched = []
+
+    def fake_run_jobs(jobs, parallel, done=compare._complete):
+        for args, run_dir in jobs:
+            if done(run_dir):  # the set of skills
+                continue
+            skills = args[args.index("--skills") + 1]
+            assert Path(skills).exists(), skills
+            values = dict(args[i + 1].split("=") for i, a in enumerate(args) if a == "--learner")
+            values = {k: float(v) for k, v in values.items()}
+            launched.append((args[args.index("--algo") + 1], values, args[args.index("--seed") + 1]))
+            run_dir.mkdir(parents=True)
+            (run_dir / "eval.json").write_text(json.dumps({"episodes": 0}))
+            s = score[args[args.index("--algo") + 1]](values)
+            (run_dir / "validation.csv").write_text(f"stage,episode,val_success\noption,50,{s}\noption,100,{s}\n")
+
+    monkeypatch.setattr(compare, "_run_jobs", fake_run_jobs)
+    rec = compare.tune("scenarios/merge.sumocfg", out, ["idqn", "mappo"], 1, None)
+    assert [(a, v) for a, v, _ in launched] == [
+        ("idqn", {"lr": 3e-4}), ("idqn", {"lr": 1e-3}), ("idqn", {"lr": 3e-3}),
+        ("mappo", {"lr": 3e-4}), ("mappo", {"lr": 1e-3}), ("mappo", {"lr": 3e-3}),
+        ("idqn", {"lr": 3e-3, "eps_decay_fraction": 0.25}), ("mappo", {"lr": 3e-4, "entropy_coef": 0.05})]
+    assert {seed for *_, seed in launched} == {str(compare.TUNING_SEED0)}  # never a reporting seed
+    assert rec["skills"] == str(out / "skills/set-0/skills.pt")
+    assert rec["chosen"] == {"idqn": {"lr": 3e-3, "eps_decay_fraction": 0.25}, "mappo": {"lr": 3e-4, "entropy_coef": 0.01}}
+    assert json.loads((out / "tuning.json").read_text())["chosen"] == rec["chosen"]
+    assert compare.chosen_values(out / "tuning.json", "idqn") == rec["chosen"]["idqn"]
+
+
+def test_a_series_refuses_complete_runs_trained_with_other_values_than_the_tuning_chose(tmp_path):
+    out = tmp_path / "cmp"
+    d = _fake_run(out, "idqn", 0, 1.0, 1.0, skills_file=out / "skills/set-0/skills.pt")
+    cfg = json.loads((d / "config.json").read_text())
+    (d / "config.json").write_text(json.dumps({**cfg, "learner_resolved": {"lr": 1e-3, "eps_decay_fraction": 0.5}}))
+    (out / "tuning.json").write_text(json.dumps({"chosen": {"idqn": {"lr": 3e-3, "eps_decay_fraction": 0.5}}}))
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", "--train", "scenarios/merge.sumocfg", "--seeds", "1",
+                          "--algos", "idqn", "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2
+    msg = res.stderr.strip().splitlines()
+    assert len(msg) == 1 and "idqn-s0 (trained with lr=0.001 not 0.003 of" in msg[0] and "eps_decay_fraction" not in msg[0]
+    assert not (out / "skills").exists()
