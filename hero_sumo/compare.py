@@ -547,8 +547,7 @@ def tune(scenario: str, out: Path, algos: list[str], parallel: int, episodes: in
               "skills": str(skills_file(skills_root, 0)), "runs": {}, "chosen": {}}
 
     def run_dir(fam, values, seed):
-        tag = "-".join(f"{k}{v:g}" for k, v in sorted(values.items()))
-        return root / f"{fam}-{tag}-s{seed}"
+        return root / f"{_tuning_name(fam, values)}-s{seed}"
 
     def jobs_for(fam, grid):
         jobs = []
@@ -563,7 +562,7 @@ def tune(scenario: str, out: Path, algos: list[str], parallel: int, episodes: in
 
     def score(fam, values):
         s = [tuning_score(run_dir(fam, values, seed)) for seed in record["seeds"]]
-        record["runs"][run_dir(fam, values, record["seeds"][0]).name[:-len(f"-s{record['seeds'][0]}")]] = s
+        record["runs"][_tuning_name(fam, values)] = s
         return float(np.mean(s))
 
     lr_grid = {f: [{k: lr for k in TUNING[f]["lr"]} for lr in LR_GRID] for f in families}
@@ -575,7 +574,31 @@ def tune(scenario: str, out: Path, algos: list[str], parallel: int, episodes: in
         base, alt = score(f, best_lr[f]), score(f, knob[f])
         record["chosen"][f] = knob[f] if alt > base else {**best_lr[f], TUNING[f]["knob"][0]: TUNING[f]["knob"][1]}
     _atomic_text(out / "tuning.json", json.dumps(record, indent=2))
+    _atomic_text(out / "tuning.md", tuning_table(record) + "\n")
     return record
+
+
+def _tuning_name(fam: str, values: dict) -> str:
+    """A tuning run's name without its seed (its directory is OUT/tuning/NAME-sSEED)."""
+    return "-".join([fam, *(f"{k}{v:g}" for k, v in sorted(values.items()))])
+
+
+def tuning_table(record: dict) -> str:
+    """A markdown table of a tuning.json: each family's score at every learning rate of the grid,
+    at its knob's alternative, and the values chosen (a score per tuning seed)."""
+
+    def scores(fam, values):
+        return "/".join(f"{x:.2f}" for x in record["runs"].get(_tuning_name(fam, values), [])) or "—"
+
+    head = " | ".join(f"lr {lr:g}" for lr in record["lr_grid"])
+    rows = [f"| method | {head} | knob: alternative at the best lr | chosen |", "|---" * (len(record["lr_grid"]) + 3) + "|"]
+    for fam, chosen in record["chosen"].items():
+        keys, knob = record["lr_keys"][fam], record["knobs"][fam]
+        lrs = [scores(fam, {k: lr for k in keys}) for lr in record["lr_grid"]]
+        alt = scores(fam, {**{k: chosen[k] for k in keys}, knob["key"]: knob["alternative"]})
+        values = ", ".join(f"{k}={v:g}" for k, v in chosen.items())
+        rows.append(f"| {fam} | {' | '.join(lrs)} | {knob['key']}={knob['alternative']:g} (default {knob['default']:g}): {alt} | {values} |")
+    return "\n".join(rows)
 
 
 def main(argv=None) -> int:

@@ -196,6 +196,9 @@ def test_tuning_runs_the_grid_on_the_comparisons_skills_and_keeps_a_knob_only_wh
     assert rec["chosen"] == {"idqn": {"lr": 3e-3, "eps_decay_fraction": 0.25}, "mappo": {"lr": 3e-4, "entropy_coef": 0.01}}
     assert json.loads((out / "tuning.json").read_text())["chosen"] == rec["chosen"]
     assert compare.chosen_values(out / "tuning.json", "idqn") == rec["chosen"]["idqn"]
+    rows = (out / "tuning.md").read_text().splitlines()
+    assert rows[0].startswith("| method | lr 0.0003 | lr 0.001 | lr 0.003 |") and len(rows) == 4
+    assert rows[2] == "| idqn | 0.10 | 0.10 | 0.50 | eps_decay_fraction=0.25 (default 0.5): 0.70 | lr=0.003, eps_decay_fraction=0.25 |"
 
 
 def test_a_series_refuses_complete_runs_trained_with_other_values_than_the_tuning_chose(tmp_path):
