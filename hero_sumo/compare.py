@@ -332,14 +332,20 @@ def transfer_table(stem: str, res: dict) -> str:
     return "\n".join(lines)
 
 
-def write(run_dirs: list[Path], out: Path, eval_on: list[str] | None = None) -> dict:
+def write(run_dirs: list[Path], out: Path, eval_on: list[str] | None = None, tuning: Path | None = None) -> dict:
+    """OUT/summary.json, table.md and the plots of ``run_dirs``; the summary names the choices of
+    ``tuning`` (default OUT/tuning.json) when it exists."""
     out.mkdir(parents=True, exist_ok=True)
+    tuning = tuning or out / "tuning.json"
     summary = summarize(run_dirs, rule_rows(out, run_dirs=run_dirs))
     stems = [Path(sc).stem for sc in eval_on or []]
     if stems:
         summary["transfer"] = {stem: transfer(run_dirs, out, stem) for stem in stems}
-    if (out / "tuning.json").exists():
-        summary["tuning"] = json.loads((out / "tuning.json").read_text())["chosen"]
+    if tuning.exists():  # and whether each method's runs were trained with what it chose (a defaults series may sit beside)
+        algos = {d: json.loads((d / "config.json").read_text())["algo"] for d in run_dirs}
+        summary["tuning"] = {"file": str(tuning), "chosen": json.loads(tuning.read_text())["chosen"],
+                             "runs_use_chosen": {a: all(not _values_off(d, chosen_values(tuning, a)) for d in run_dirs if algos[d] == a)
+                                                 for a in _order(set(algos.values()))}}
     _atomic_text(out / "summary.json", json.dumps(summary, indent=2))
     extra = "".join(f"\n\n{transfer_table(stem, res)}" for stem, res in summary.get("transfer", {}).items())
     _atomic_text(out / "table.md", table(summary) + extra + "\n")
@@ -435,6 +441,12 @@ def _differs(a, b) -> bool:
     return a != b
 
 
+def _values_off(run_dir: Path, values: dict) -> list[str]:
+    """``key=had not wanted`` for each of ``values`` the run was trained with otherwise."""
+    had = _learner_values(run_dir)
+    return [f"{k}={had.get(k)} not {v}" for k, v in values.items() if _differs(had.get(k), v)]
+
+
 def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete) -> None:
     """Run ``python -m hero_sumo.train ARGS --run-dir DIR`` for every job not yet ``done``,
     ``parallel`` at a time; an interrupted run resumes from its checkpoint."""
@@ -502,8 +514,7 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
                 continue
             if (used := _skills_set(d)) != (want := skills_file(Path(), seed % skill_sets).parent.name):
                 stale.append(f"{d} (trained on {used or 'skills of its own stage 1'}, the series gives seed {seed} {want})")
-            had = _learner_values(d)
-            if off := [f"{k}={had.get(k)} not {v}" for k, v in chosen_values(tuning, algo).items() if _differs(had.get(k), v)]:
+            if off := _values_off(d, chosen_values(tuning, algo)):
                 stale.append(f"{d} (trained with {', '.join(off)} of {tuning})")
     if stale:
         raise SeriesMismatch(f"complete runs trained otherwise than this series trains them: {'; '.join(stale)}. "
@@ -619,7 +630,7 @@ def main(argv=None) -> int:
                    help="passed to every python -m hero_sumo.train (e.g. --train-arg=--env=shuffle_starts=true)")
     p.add_argument("--skills-dir", type=Path,
                    help="with --train: use the sets of skills of another comparison (its OUT/skills) instead of training them")
-    p.add_argument("--tuning", type=Path, help="with --train: the tuning.json whose choices the runs use (default OUT/tuning.json)")
+    p.add_argument("--tuning", type=Path, help="the tuning.json whose choices --train gives the runs and the summary names (default OUT/tuning.json)")
     p.add_argument("--eval-on", action="append", default=[], metavar="SCENARIO",
                    help="also evaluate every run (and the rule policy) on this scenario, e.g. a held-out road (repeatable)")
     p.add_argument("--readme", type=Path, help="also write the table into this markdown file, between its results-table markers")
@@ -658,7 +669,7 @@ def main(argv=None) -> int:
     if args.eval_on:
         evaluate_elsewhere(runs, args.eval_on, args.out, args.parallel, args.eval_episodes, args.skill_sets,
                            args.skills_dir or args.out / "skills", args.train_arg)
-    summary = write(runs, args.out, args.eval_on)
+    summary = write(runs, args.out, args.eval_on, args.tuning)
     if args.readme:
         try:
             update_readme(args.readme, summary)

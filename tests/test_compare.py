@@ -61,10 +61,15 @@ def test_compare_writes_the_summary_a_reviewer_asks_for(tmp_path):
     (out / "skills").mkdir(parents=True)
     for k, v in enumerate([0.9, 0.8]):
         _rule_file(out, k, v)
-    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(out)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)
+    tuning = tmp_path / "elsewhere" / "tuning.json"  # another comparison's tuning, as --train --tuning uses it
+    tuning.parent.mkdir()
+    tuning.write_text(json.dumps({"chosen": {"idqn": {"lr": 3e-3}}}))
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(out), "--tuning", str(tuning)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["tuning"] == {"file": str(tuning), "chosen": {"idqn": {"lr": 3e-3}},
+                                 "runs_use_chosen": {"hero": True, "idqn": False}}  # the fake runs hold no learner values
     hero, idqn, rule = (summary["algos"][a] for a in ("hero", "idqn", "rule"))
     assert hero["seeds"] == [0, 1, 2, 3, 4] and hero["success_rate"]["per_seed"] == [1.0, 0.95, 0.9, 1.0, 0.3]
     for entry in (hero, idqn, rule, hero["last"], idqn["last"]):
