@@ -342,10 +342,12 @@ def write(run_dirs: list[Path], out: Path, eval_on: list[str] | None = None, tun
     if stems:
         summary["transfer"] = {stem: transfer(run_dirs, out, stem) for stem in stems}
     if tuning.exists():  # and whether each method's runs were trained with what it chose (a defaults series may sit beside)
-        algos = {d: json.loads((d / "config.json").read_text())["algo"] for d in run_dirs}
-        summary["tuning"] = {"file": str(tuning), "chosen": json.loads(tuning.read_text())["chosen"],
-                             "runs_use_chosen": {a: all(not _values_off(d, chosen_values(tuning, a)) for d in run_dirs if algos[d] == a)
-                                                 for a in _order(set(algos.values()))}}
+        chosen = json.loads(tuning.read_text())["chosen"]
+        use: dict[str, bool] = {}
+        for d in run_dirs:
+            algo = _run_config(d)["algo"]
+            use[algo] = use.get(algo, True) and not _values_off(d, chosen.get(tuning_family(algo), {}))
+        summary["tuning"] = {"file": str(tuning), "chosen": chosen, "runs_use_chosen": {a: use[a] for a in _order(use)}}
     _atomic_text(out / "summary.json", json.dumps(summary, indent=2))
     extra = "".join(f"\n\n{transfer_table(stem, res)}" for stem, res in summary.get("transfer", {}).items())
     _atomic_text(out / "table.md", table(summary) + extra + "\n")
@@ -418,21 +420,18 @@ class SeriesMismatch(ValueError):
     """A complete run in --out that the series would skip although it was trained otherwise."""
 
 
-def _skills_set(run_dir: Path) -> str | None:
-    """The name of the set of skills (``set-K``) a run's config.json says it was trained on."""
+def _run_config(run_dir: Path) -> dict:
+    """A run's config.json ({} where it is missing or unreadable)."""
     try:
-        used = json.loads((run_dir / "config.json").read_text()).get("skills_file")
-    except (OSError, ValueError):
-        return None
-    return Path(used).parent.name if used else None
-
-
-def _learner_values(run_dir: Path) -> dict:
-    """The learner values a run's config.json says it was trained with (learner_resolved)."""
-    try:
-        return json.loads((run_dir / "config.json").read_text()).get("learner_resolved", {})
+        return json.loads((run_dir / "config.json").read_text())
     except (OSError, ValueError):
         return {}
+
+
+def _skills_set(run_dir: Path) -> str | None:
+    """The name of the set of skills (``set-K``) a run's config.json says it was trained on."""
+    used = _run_config(run_dir).get("skills_file")
+    return Path(used).parent.name if used else None
 
 
 def _differs(a, b) -> bool:
@@ -443,7 +442,7 @@ def _differs(a, b) -> bool:
 
 def _values_off(run_dir: Path, values: dict) -> list[str]:
     """``key=had not wanted`` for each of ``values`` the run was trained with otherwise."""
-    had = _learner_values(run_dir)
+    had = _run_config(run_dir).get("learner_resolved", {})
     return [f"{k}={had.get(k)} not {v}" for k, v in values.items() if _differs(had.get(k), v)]
 
 
@@ -507,6 +506,7 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
               tuning: Path | None = None) -> list[Path]:
     """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced."""
     tuning = tuning or out / "tuning.json"
+    chosen = {algo: chosen_values(tuning, algo) for algo in algos}
     stale = []  # checked before anything is trained: skipping these would mix skills or learner values silently
     for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds):
         for algo in algos:
@@ -514,7 +514,7 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
                 continue
             if (used := _skills_set(d)) != (want := skills_file(Path(), seed % skill_sets).parent.name):
                 stale.append(f"{d} (trained on {used or 'skills of its own stage 1'}, the series gives seed {seed} {want})")
-            if off := _values_off(d, chosen_values(tuning, algo)):
+            if off := _values_off(d, chosen[algo]):
                 stale.append(f"{d} (trained with {', '.join(off)} of {tuning})")
     if stale:
         raise SeriesMismatch(f"complete runs trained otherwise than this series trains them: {'; '.join(stale)}. "
@@ -525,7 +525,7 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
     for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds):
         for algo in algos:
             args = [scenario, "--algo", algo, "--seed", str(seed), "--skills", str(skills_file(root, seed % skill_sets)),
-                    "--eval-episodes", str(eval_episodes), *_assign(chosen_values(tuning, algo)), *(extra or [])]
+                    "--eval-episodes", str(eval_episodes), *_assign(chosen[algo]), *(extra or [])]
             if episodes is not None:
                 args += ["--episodes", str(episodes)]
             jobs.append((args, out / f"{algo}-s{seed}"))
