@@ -47,8 +47,9 @@ def main(argv=None) -> int:
     from hero_sumo.learn.config import config_from_json
     from hero_sumo.learn.rollout import make_learner
     from hero_sumo.learn.sac import load_skills, preprocess_image, skill_extras
+    from hero_sumo.learn.threads import one_thread
 
-    torch.set_num_threads(1)
+    one_thread()
     run = args.run_dir
     cfg = config_from_json(json.loads((run / "config.json").read_text()))
     out = Path(tempfile.mkdtemp(prefix="hero_export_"))

@@ -47,9 +47,9 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="only the JSON line")
     args = p.parse_args(argv)
 
-    import torch
+    from hero_sumo.learn.threads import one_thread
 
-    torch.set_num_threads(1)
+    one_thread()
     import hero_sumo
     from hero_sumo.controllers import RulePolicy
     from hero_sumo.learn.rollout import LearnedSkills

@@ -38,11 +38,10 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path)
     args = p.parse_args(argv)
 
-    import torch
-
     from hero_sumo.learn.sac import evaluate_skills, load_skills
+    from hero_sumo.learn.threads import one_thread
 
-    torch.set_num_threads(1)
+    one_thread()
     named = []
     for item in args.skills:
         name, sep, path = item.partition("=")

@@ -108,14 +108,14 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
     training in this process with every part timed (simulation, skill inference, learner updates,
     the rest); training as ``train`` runs it, ``workers`` rollout processes stepping while this
     process learns."""
-    import torch
 
     from .learn.config import episode_seed, make_config
     from .learn.rollout import make_learner, option_env, run_episode
     from .learn.sac import load_skills
+    from .learn.threads import one_thread
     from .learn.workers import RolloutCollector
 
-    torch.set_num_threads(1)
+    one_thread()
     skills = Path(skills)
     if not skills.is_file():
         raise FileNotFoundError(f"{skills}: skills file not found (the committed ones are in a source checkout); "
@@ -207,9 +207,9 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
 
 def _worker(args) -> float:
     scenario, steps, seed = args
-    import torch
+    from .learn.threads import one_thread
 
-    torch.set_num_threads(1)
+    one_thread()
     return run(scenario, steps=steps, seed=seed, lidar_threads=1)["steps_per_s"]
 
 

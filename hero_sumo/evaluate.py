@@ -59,7 +59,10 @@ def main(argv=None) -> int:
     from .learn.config import EVAL_SEED0, config_from_json
     from .learn.rollout import make_learner, option_env
     from .learn.sac import load_skills
+    from .learn.threads import one_thread
     from .learn.trainer import evaluate_run, run_skills, trained_agents
+
+    one_thread()
 
     run_dir = Path(args.run_dir)
     if args.episodes < 0 or (args.episodes == 0 and not args.video):

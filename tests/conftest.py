@@ -2,9 +2,10 @@ import sys
 from pathlib import Path
 
 import pytest
-import torch
 
-torch.set_num_threads(1)  # small networks on 2 shared cores: more threads only contend (as in rollout workers)
+from hero_sumo.learn.threads import one_thread
+
+one_thread()  # small networks on 2 shared cores: more threads only contend (as in rollout workers)
 sys.path.insert(0, str(Path(__file__).parent))
 ROOT = Path(__file__).resolve().parents[1]
 MERGE = ROOT / "scenarios" / "merge.sumocfg"
@@ -40,11 +41,7 @@ def cosim_factory():
 @pytest.fixture(scope="session")
 def tiny_skills(tmp_path_factory):
     """Skills cloned from the scripted teacher in a few seconds: enough to drive the robots."""
-    import torch
-
     from hero_sumo.learn.sac import SACConfig, save_skills, train_skills
-
-    torch.set_num_threads(1)
     cfg = SACConfig(demo_steps=300, bc_updates=60, sac_steps=0, episode_time=6.0)
     agent = train_skills(ROOT / "scenarios" / "skills.sumocfg", cfg, seed=0)
     path = tmp_path_factory.mktemp("skills") / "skills.pt"

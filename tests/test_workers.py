@@ -2,6 +2,8 @@
 consumed in a fixed order, and a worker that dies or hangs is replaced."""
 
 import csv
+import json
+import os
 import subprocess
 import sys
 import time
@@ -133,3 +135,18 @@ def test_train_cli_with_ray_local_plays_the_episodes_the_processes_play(tiny_ski
         runs.append(_rows(run_dir))
     assert [int(r["episode"]) for r in runs[0]] == [1, 2, 3, 4]
     assert runs[0] == runs[1]  # the same episodes, in the same order, with the same updates
+
+
+def test_one_thread_limits_torch_and_every_blas_pool_of_a_fresh_process():
+    """Workers call one_thread(): numpy's OpenBLAS otherwise keeps a thread per core that spins
+    against the run's other processes (benchmarks/blas_threads.py)."""
+    code = ("import numpy, torch, json; from threadpoolctl import threadpool_info; "
+            "before = [p['num_threads'] for p in threadpool_info()]; "
+            "from hero_sumo.learn.threads import one_thread; one_thread(); "
+            "print(json.dumps([before, [p['num_threads'] for p in threadpool_info()], torch.get_num_threads()]))")
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env, cwd=ROOT)
+    before, after, torch_threads = json.loads(out.stdout.strip().splitlines()[-1])
+    assert any(n > 1 for n in before) or os.cpu_count() == 1  # a pool with one thread per core
+    assert after and all(n == 1 for n in after)
+    assert torch_threads == 1

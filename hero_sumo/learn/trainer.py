@@ -47,6 +47,7 @@ from .config import (
 from .rollout import evaluate_policy, make_learner, option_env, run_episode
 from .runlog import RunLog, plot_curves, truncate_rows
 from .sac import evaluate_skills, load_skills, save_skills, train_skills
+from .threads import one_thread
 from .workers import InlineValidation, RayCollector, RolloutCollector, ValidationWorker, snapshot
 
 
@@ -108,7 +109,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
     returns the evaluation metrics (of the skills with ``skills_only``)."""
     from tqdm import tqdm
 
-    torch.set_num_threads(1)
+    one_thread()
     run_dir = Path(run_dir)
     ckpt_dir = run_dir / "checkpoints"
     run_dir.mkdir(parents=True, exist_ok=True)

@@ -32,6 +32,7 @@ import torch
 
 from .config import VAL_SEED0, episode_seed
 from .rollout import FAILED_EPISODE, evaluate_policy, make_learner, option_env, run_episode
+from .threads import one_thread
 
 
 class _Recorder:
@@ -110,7 +111,7 @@ def _seed_acting(learner, seed: int) -> None:
 
 
 def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
-    torch.set_num_threads(1)
+    one_thread()
     from .sac import load_skills
 
     env = option_env(None, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
@@ -355,7 +356,7 @@ class RayCollector:
 
 class _RayWorker:
     def __init__(self, cfg, skills_path, wid):
-        torch.set_num_threads(1)
+        one_thread()
         from .sac import load_skills
 
         self.env = option_env(None, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
@@ -374,7 +375,7 @@ class _RayWorker:
 
 
 def _validation_main(conn, cfg, skills_path: str) -> None:
-    torch.set_num_threads(1)
+    one_thread()
     from .sac import load_skills
 
     env = option_env(None, load_skills(skills_path), cfg, seed=VAL_SEED0, lidar_threads=1)
