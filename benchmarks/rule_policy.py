@@ -1,0 +1,57 @@
+"""python benchmarks/rule_policy.py SCENARIO [--skills SKILLS.pt] [--episodes 100] [--out F.json]
+
+The scripted rule policy on a scenario's evaluation seeds (100,000+, the scenario's env options as
+a run's, shuffled starts where the scenario turns them on): with the learned skills of
+``--skills``, or without it on the scripted skills (privileged lane geometry). The scripted
+skills' row is the ceiling of what the rule policy can do there; the learned skills' row is the
+one the comparisons report. Prints one JSON line with the rates; ``--out`` also writes it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario")
+    p.add_argument("--skills", help="a skills.pt (default: the scripted skills)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--out", help="also write the JSON here")
+    args = p.parse_args(argv)
+    if args.skills and not Path(args.skills).is_file():
+        print(f"error: {args.skills}: skills file not found", file=sys.stderr)
+        return 2
+
+    from hero_sumo.controllers import RulePolicy
+    from hero_sumo.env import parallel_env
+    from hero_sumo.learn.config import EVAL_SEED0, make_config
+    from hero_sumo.learn.rollout import option_env
+    from hero_sumo.learn.sac import load_skills
+    from hero_sumo.learn.threads import one_thread
+    from hero_sumo.policies import run_episodes
+
+    one_thread()
+    cfg = make_config(args.scenario)
+    if args.skills:
+        env = option_env(args.scenario, load_skills(args.skills), cfg, seed=EVAL_SEED0)
+    else:
+        env = parallel_env(args.scenario, level="option", seed=EVAL_SEED0, **cfg.env)
+    try:
+        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + args.episodes))
+    finally:
+        env.close()
+    rec = {"algo": "rule", "scenario": args.scenario, "skills": args.skills or "scripted", "episodes": args.episodes,
+           **{k: v for k, v in metrics.items() if k.endswith("_rate")}}
+    line = json.dumps(rec)
+    print(line)
+    if args.out:
+        Path(args.out).write_text(json.dumps(rec, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
