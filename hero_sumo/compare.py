@@ -1,6 +1,7 @@
 """python -m hero_sumo.compare RUN_DIR [RUN_DIR ...] [--out DIR] [--readme README.md]
 python -m hero_sumo.compare --train SCENARIO --seeds 10 --out results/merge [--algos ...] [--parallel 2]
 python -m hero_sumo.compare --tune SCENARIO --out results/merge [--algos ...]
+python -m hero_sumo.compare --across results/merge results/merge_traffic ... [--readme README.md]
 
 The paper's comparison, with the statistics of Agarwal et al. (2021, ``rliable``): per method and
 metric the interquartile mean (IQM) and the mean, each with a stratified-bootstrap 95% interval
@@ -13,6 +14,7 @@ and curves.png. ``--train`` trains the sets of skills (stage-2 seed s uses skill
 --skill-sets), then every (method, seed) run with the values ``--tune`` chose (tuning.json),
 skipping runs already complete in --out, so it can be stopped and restarted. ``--tune`` runs the
 same small grid for every method on tuning seeds that are never reported (see ``TUNING``).
+``--across`` puts the summaries of several comparisons (one per scenario) into one table.
 """
 
 from __future__ import annotations
@@ -269,15 +271,61 @@ README_BEGIN = "<!-- results table: written by python -m hero_sumo.compare --rea
 README_END = "<!-- end of results table -->"
 
 
+ACROSS_BEGIN = "<!-- scenarios table: written by python -m hero_sumo.compare --across --readme; do not edit by hand -->"
+ACROSS_END = "<!-- end of scenarios table -->"
+
+
 def update_readme(path: Path, summary: dict) -> None:
     """Replace the block between README_BEGIN and README_END with the table of ``summary``."""
+    _replace_block(path, README_BEGIN, README_END, table(summary), "the results table")
+
+
+def _replace_block(path: Path, begin: str, end: str, body: str, what: str) -> None:
     text = path.read_text()
-    if text.count(README_BEGIN) != 1 or text.count(README_END) != 1 or text.index(README_BEGIN) > text.index(README_END):
-        raise ValueError(f"{path}: needs one line {README_BEGIN!r} and, after it, one line {README_END!r} "
-                         "around the results table; add them where the table goes")
-    head, rest = text.split(README_BEGIN)
-    _, tail = rest.split(README_END)
-    _atomic_text(path, f"{head}{README_BEGIN}\n{table(summary)}\n{README_END}{tail}")
+    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
+        raise ValueError(f"{path}: needs one line {begin!r} and, after it, one line {end!r} "
+                         f"around {what}; add them where the table goes")
+    head, rest = text.split(begin)
+    _, tail = rest.split(end)
+    _atomic_text(path, f"{head}{begin}\n{body}\n{end}{tail}")
+
+
+def load_summaries(dirs: list[Path]) -> dict[str, dict]:
+    """DIR/summary.json of each comparison, by the directory's name (the scenario's, by convention)."""
+    out = {}
+    for d in dirs:
+        f = d / "summary.json"
+        if not f.is_file():
+            raise FileNotFoundError(f"{f}: no summary; run python -m hero_sumo.compare {d}/*-s[0-9] --out {d} first")
+        try:
+            out[d.name] = json.loads(f.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{f}: not a summary.json ({exc}); write it again with python -m hero_sumo.compare") from exc
+        if "algos" not in out[d.name]:
+            raise ValueError(f"{f}: not a summary.json (no 'algos'); write it again with python -m hero_sumo.compare")
+    return out
+
+
+def across_table(summaries: dict[str, dict]) -> str:
+    """One row per method, one column per comparison: success IQM [95% CI] and how many runs
+    learned; the rule policy's cell is its mean over the sets of skills."""
+    names = list(summaries)
+    lines = ["| method | " + " | ".join(f"`{n}`" for n in names) + " |", "|" + "---|" * (len(names) + 1)]
+    for algo in _order({a for s in summaries.values() for a in s["algos"]}):
+        cells = []
+        for n in names:
+            s = summaries[n]["algos"].get(algo)
+            if s is None:
+                cells.append("—")
+            elif s.get("seeds_are"):
+                k = len(s['seeds'])
+                cells.append(f"{s['success_rate']['mean']:.2f} (mean of {k} set{'s' * (k != 1)} of skills)")
+            else:
+                runs = len(s["seeds"])
+                learned = round(s["learned_fraction"] * runs)
+                cells.append(f"{_ci(s['success_rate'], 'iqm', 2)}, {learned}/{runs} learned")
+        lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _atomic_text(path: Path, text: str) -> None:
@@ -634,6 +682,9 @@ def main(argv=None) -> int:
     p.add_argument("--eval-on", action="append", default=[], metavar="SCENARIO",
                    help="also evaluate every run (and the rule policy) on this scenario, e.g. a held-out road (repeatable)")
     p.add_argument("--readme", type=Path, help="also write the table into this markdown file, between its results-table markers")
+    p.add_argument("--across", nargs="+", type=Path, metavar="DIR",
+                   help="one table of several comparisons' summary.json (e.g. one per scenario); with --readme, "
+                        "between its scenarios-table markers")
     args = p.parse_args(argv)
     from .learn.config import ALGOS
     from .scenario import Scenario, ScenarioError
@@ -642,6 +693,16 @@ def main(argv=None) -> int:
     if unknown:
         print(f"error: unknown method(s) {', '.join(unknown)}; choose from {', '.join(sorted(ALGOS))}", file=sys.stderr)
         return 2
+    if args.across:
+        try:
+            text = across_table(load_summaries(args.across))
+            if args.readme:
+                _replace_block(args.readme, ACROSS_BEGIN, ACROSS_END, text, "the scenarios table")
+        except (OSError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(text)
+        return 0
     runs = list(args.runs)
     for sc in [*filter(None, (args.train, args.tune)), *args.eval_on]:
         try:

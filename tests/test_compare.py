@@ -218,3 +218,31 @@ def test_a_series_refuses_complete_runs_trained_with_other_values_than_the_tunin
     msg = res.stderr.strip().splitlines()
     assert len(msg) == 1 and "idqn-s0 (trained with lr=0.001 not 0.003 of" in msg[0] and "eps_decay_fraction" not in msg[0]
     assert not (out / "skills").exists()
+
+
+def test_across_puts_several_comparisons_in_one_table_and_the_readme(tmp_path):
+    from hero_sumo.compare import ACROSS_BEGIN, ACROSS_END, write
+
+    for name, hero, idqn in (("road_a", [1.0, 0.9, 0.2], [0.0, 0.1, 0.0]), ("road_b", [0.85, 0.0, 0.0], None)):
+        runs = [_fake_run(tmp_path / name / "runs", "hero", s, v, v) for s, v in enumerate(hero)]
+        runs += [_fake_run(tmp_path / name / "runs", "idqn", s, v, v) for s, v in enumerate(idqn or [])]
+        (tmp_path / name / "skills").mkdir()
+        _rule_file(tmp_path / name, 0, 0.75)
+        write(runs, tmp_path / name)
+    readme = tmp_path / "README.md"
+    readme.write_text(f"top\n{ACROSS_BEGIN}\nstale\n{ACROSS_END}\nend\n")
+    cmd = [sys.executable, "-m", "hero_sumo.compare", "--across", str(tmp_path / "road_a"), str(tmp_path / "road_b"),
+           "--readme", str(readme)]
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    lines = res.stdout.strip().splitlines()
+    assert lines[0] == "| method | `road_a` | `road_b` |"
+    rows = {ln.split(" | ")[0].strip("| "): ln for ln in lines[2:]}
+    assert list(rows) == ["hero", "idqn", "rule"]
+    assert "2/3 learned" in rows["hero"] and "1/3 learned" in rows["hero"]  # 1.0 and 0.9; 0.85
+    assert rows["idqn"].endswith("| — |")  # no idqn runs on road_b
+    assert "0.75 (mean of 1 set of skills)" in rows["rule"]
+    assert readme.read_text() == f"top\n{ACROSS_BEGIN}\n{res.stdout.strip()}\n{ACROSS_END}\nend\n"
+    missing = subprocess.run([sys.executable, "-m", "hero_sumo.compare", "--across", str(tmp_path / "road_c")], cwd=ROOT,
+                             capture_output=True, text=True, timeout=300)
+    assert missing.returncode == 2 and "road_c/summary.json: no summary" in missing.stderr
