@@ -334,3 +334,28 @@ def test_a_committed_run_finds_its_skills_in_a_clone_at_another_path(tmp_path):
     (run / "skills.pt").unlink()
     with pytest.raises(FileNotFoundError, match="set-7"):
         run_skills(run, cfg)
+
+
+def test_the_last_checkpoint_evaluated_in_a_second_process_matches_it_evaluated_here(smoke_run):
+    from hero_sumo.learn.trainer import evaluate_run
+
+    written = json.loads((smoke_run / "eval_last.json").read_text())
+    here = evaluate_run(smoke_run, episodes=written["episodes"], checkpoint="last")
+    assert here == written and written["checkpoint"] == "last.pt"
+
+
+def test_best_and_last_with_the_same_weights_are_evaluated_once(smoke_run, tmp_path, monkeypatch):
+    import shutil
+
+    from hero_sumo.learn import trainer
+    from hero_sumo.learn.config import config_from_json
+
+    twin = _copy(smoke_run, tmp_path)
+    shutil.copy(twin / "checkpoints" / "last.pt", twin / "checkpoints" / "best.pt")
+    cfg = config_from_json(json.loads((twin / "config.json").read_text()))
+    calls = []
+    real = trainer.evaluate_run
+    monkeypatch.setattr(trainer, "evaluate_run", lambda *a, **k: calls.append(k.get("checkpoint", "best")) or real(*a, **k))
+    best, last = trainer.evaluate_checkpoints(twin, cfg, None)
+    assert calls == ["best"]
+    assert last == {**best, "checkpoint": "last.pt"} and last["checkpoint_episode"] == best["checkpoint_episode"] == 4
