@@ -496,28 +496,54 @@ def _values_off(run_dir: Path, values: dict) -> list[str]:
 
 def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete) -> None:
     """Run ``python -m hero_sumo.train ARGS --run-dir DIR`` for every job not yet ``done``,
-    ``parallel`` at a time; an interrupted run resumes from its checkpoint."""
-    cmds = []
-    for args, run_dir in jobs:
-        if not done(run_dir):
-            cmd = ["hero_sumo.train", *args, "--run-dir", str(run_dir), "--no-progress"]
-            cmds.append((cmd + (["--resume"] if (run_dir / "config.json").exists() else []), run_dir.parent / f".{run_dir.name}.log"))
-    _run_commands(cmds, parallel)
+    ``parallel`` at a time; an interrupted run resumes from its checkpoint. Whether a job is done,
+    and whether it resumes, is decided when its turn comes, not when the list is made: a run that
+    another series completed meanwhile is skipped, and a run directory removed meanwhile starts
+    afresh rather than failing with nothing to resume."""
+
+    def commands():
+        for args, run_dir in jobs:
+            if done(run_dir):
+                continue
+            resume = ["--resume"] if (run_dir / "config.json").exists() else []
+            yield ["hero_sumo.train", *args, "--run-dir", str(run_dir), "--no-progress", *resume], run_dir.parent / f".{run_dir.name}.log"
+
+    _run_commands(commands(), parallel)
 
 
-def _run_commands(cmds: list[tuple[list[str], Path]], parallel: int) -> None:
-    """``python -m ARGS`` for each (ARGS, LOG), ``parallel`` at a time, the output to LOG."""
+def _run_commands(cmds, parallel: int) -> None:
+    """``python -m ARGS`` for each (ARGS, LOG) of the iterable, ``parallel`` at a time, the output
+    to LOG; the next item is drawn only when a slot is free, and a failure is reported when it
+    happens."""
     running: list[tuple[subprocess.Popen, Path]] = []
-    for args, log_path in cmds:
-        while sum(p.poll() is None for p, _ in running) >= parallel:
-            time.sleep(2.0)
+
+    def reap() -> int:
+        for p, log_path in list(running):
+            if p.poll() is not None:
+                running.remove((p, log_path))
+                if p.returncode != 0:
+                    print(f"failed (exit {p.returncode}): see {log_path}", flush=True)
+        return len(running)
+
+    for args, log_path in _when_free(cmds, lambda: reap() < parallel):
         print("start:", " ".join(args), flush=True)
         log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(log_path, "a") as log:
             running.append((subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT), log_path))
-    for p, log_path in running:
-        if p.wait() != 0:
-            print(f"failed (exit {p.returncode}): see {log_path}", flush=True)
+    while reap():
+        time.sleep(2.0)
+
+
+def _when_free(items, free):
+    """The items of an iterable, each drawn once ``free()`` holds."""
+    it = iter(items)
+    while True:
+        while not free():
+            time.sleep(2.0)
+        try:
+            yield next(it)
+        except StopIteration:
+            return
 
 
 def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, parallel: int, episodes: int,

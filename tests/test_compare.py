@@ -246,3 +246,31 @@ def test_across_puts_several_comparisons_in_one_table_and_the_readme(tmp_path):
     missing = subprocess.run([sys.executable, "-m", "hero_sumo.compare", "--across", str(tmp_path / "road_c")], cwd=ROOT,
                              capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "road_c/summary.json: no summary" in missing.stderr
+
+
+def test_a_series_decides_skip_and_resume_when_a_runs_turn_comes(tmp_path, monkeypatch, capsys):
+    from hero_sumo import compare
+
+    d1, d2, d3 = (tmp_path / f"hero-s{s}" for s in range(3))
+    d3.mkdir()
+    (d3 / "config.json").write_text("{}")  # an interrupted run, when the list is made
+    launched = []
+
+    class FakeProcess:
+        def __init__(self, cmd, stdout, stderr):
+            run_dir = Path(cmd[cmd.index("--run-dir") + 1])
+            launched.append((run_dir.name, "--resume" in cmd))
+            if run_dir == d1:  # meanwhile another series completes d2 and someone removes d3
+                d2.mkdir()
+                (d2 / "eval.json").write_text("{}")
+                (d3 / "config.json").unlink()
+            self.returncode = 3 if run_dir == d1 else 0
+
+        def poll(self):
+            return self.returncode
+
+    monkeypatch.setattr(compare.subprocess, "Popen", FakeProcess)
+    compare._run_jobs([(["x.sumocfg"], d) for d in (d1, d2, d3)], parallel=1)
+    assert launched == [("hero-s0", False), ("hero-s2", False)]  # d2 skipped, d3 started afresh
+    out = capsys.readouterr().out
+    assert "failed (exit 3): see" in out and ".hero-s0.log" in out and out.count("failed") == 1
