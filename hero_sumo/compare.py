@@ -525,25 +525,20 @@ def _run_commands(cmds, parallel: int) -> None:
                     print(f"failed (exit {p.returncode}): see {log_path}", flush=True)
         return len(running)
 
-    for args, log_path in _when_free(cmds, lambda: reap() < parallel):
+    items = iter(cmds)
+    while True:
+        while reap() >= parallel:
+            time.sleep(2.0)
+        item = next(items, None)
+        if item is None:
+            break
+        args, log_path = item
         print("start:", " ".join(args), flush=True)
         log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(log_path, "a") as log:
             running.append((subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT), log_path))
     while reap():
         time.sleep(2.0)
-
-
-def _when_free(items, free):
-    """The items of an iterable, each drawn once ``free()`` holds."""
-    it = iter(items)
-    while True:
-        while not free():
-            time.sleep(2.0)
-        try:
-            yield next(it)
-        except StopIteration:
-            return
 
 
 def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, parallel: int, episodes: int,

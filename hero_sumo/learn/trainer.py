@@ -293,8 +293,9 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
 
 
 def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple[dict, dict | None]:
-    """``evaluate_run`` of best.pt and, with ``cfg.eval_last``, of last.pt. When both hold the same
-    weights (the best is the last validation's), one evaluation serves both; otherwise last.pt is
+    """``evaluate_run`` of best.pt and, with ``cfg.eval_last``, of last.pt. When both are of the same
+    episode they hold the same weights (the last validation's snapshot and the checkpoint are taken
+    after the same updates), and one evaluation serves both; otherwise last.pt is
     evaluated in a second process while this one evaluates best.pt, so the evaluation does not leave
     a core idle. Each evaluation is its own env on the fixed evaluation seeds, wherever it runs."""
     if not cfg.eval_last:
@@ -302,7 +303,7 @@ def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple
     ckpts = run_dir / "checkpoints"
     best_file = ckpts / "best.pt" if (ckpts / "best.pt").exists() else ckpts / "last.pt"
     last_state = safe_load(ckpts / "last.pt")
-    if _same_weights(safe_load(best_file)["learner"], last_state["learner"]):
+    if safe_load(best_file)["episode"] == last_state["episode"]:
         best = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
         return best, {**best, "checkpoint": "last.pt", "checkpoint_episode": last_state["episode"]}
     if (os.cpu_count() or 1) < 2:
@@ -315,21 +316,6 @@ def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple
         last = pool.submit(evaluate_run, run_dir, cfg.eval_episodes, None, cfg, None, "last")
         best = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
         return best, last.result()
-
-
-def _same_weights(a, b) -> bool:
-    """Two (nested) state dicts with the same keys and equal tensors and values."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_same_weights(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_same_weights(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, torch.Tensor) or isinstance(b, torch.Tensor):
-        return isinstance(a, torch.Tensor) and isinstance(b, torch.Tensor) and a.shape == b.shape and torch.equal(a, b)
-    if hasattr(a, "shape") or hasattr(b, "shape"):  # numpy arrays
-        import numpy as np
-
-        return np.array_equal(a, b)
-    return type(a) is type(b) and a == b
 
 
 def trained_agents(cfg: TrainConfig) -> list[str]:
