@@ -1,7 +1,8 @@
-"""python benchmarks/rule_policy.py SCENARIO [--skills SKILLS.pt] [--episodes 100] [--out F.json]
+"""python benchmarks/rule_policy.py SCENARIO [--skills SKILLS.pt] [--episodes 100] [--env KEY=VALUE ...] [--out F.json]
 
-The scripted rule policy on a scenario's evaluation seeds (100,000+, the scenario's env options as
-a run's, shuffled starts where the scenario turns them on): with the learned skills of
+The scripted rule policy on a scenario's evaluation seeds (100,000+, the env options of a run on
+it, and those of ``--env`` as ``train --env`` takes them, e.g. ``--env shuffle_starts=true`` for
+the suite's series, which train with shuffled starts): with the learned skills of
 ``--skills``, or without it on the scripted skills (privileged lane geometry). The scripted
 skills' row is the ceiling of what the rule policy can do there; the learned skills' row is the
 one the comparisons report. Prints one JSON line with the rates; ``--out`` also writes it.
@@ -20,10 +21,20 @@ def main(argv=None) -> int:
     p.add_argument("scenario")
     p.add_argument("--skills", help="a skills.pt (default: the scripted skills)")
     p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE", help="an env option, as train --env")
     p.add_argument("--out", help="also write the JSON here")
     args = p.parse_args(argv)
     if args.skills and not Path(args.skills).is_file():
         print(f"error: {args.skills}: skills file not found", file=sys.stderr)
+        return 2
+    from hero_sumo.env import make_config as make_env_config
+    from hero_sumo.train import parse_assignments
+
+    try:
+        env_options = parse_assignments(args.env, "env")
+        make_env_config(**env_options)
+    except (TypeError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
 
     from hero_sumo.controllers import RulePolicy
@@ -36,6 +47,7 @@ def main(argv=None) -> int:
 
     one_thread()
     cfg = make_config(args.scenario)
+    cfg.env = {**cfg.env, **env_options}
     if args.skills:
         env = option_env(args.scenario, load_skills(args.skills), cfg, seed=EVAL_SEED0)
     else:
@@ -45,7 +57,7 @@ def main(argv=None) -> int:
     finally:
         env.close()
     rec = {"algo": "rule", "scenario": args.scenario, "skills": args.skills or "scripted", "episodes": args.episodes,
-           **{k: v for k, v in metrics.items() if k.endswith("_rate")}}
+           "env": env_options, **{k: v for k, v in metrics.items() if k.endswith("_rate")}}
     line = json.dumps(rec)
     print(line)
     if args.out:

@@ -202,13 +202,14 @@ def test_stage_one_trains_on_the_road_of_the_task():
         assert {spec.depart_lane for spec in sc.learners} == lanes and not sc.blocker_ids
 
 
-def test_stage_one_with_cars_in_view_keeps_a_car_close_ahead_without_collisions():
-    """skills_traffic: under the scripted skills (stage 1's teacher, every option drawn as stage 1
-    draws them) each episode brings a SUMO car within 1.2 m ahead of some robot, in its lane, and
-    no episode ends in a collision."""
+@pytest.mark.parametrize("name", ["skills_traffic", "skills_three_lane_traffic"])
+def test_stage_one_with_cars_in_view_keeps_a_car_close_ahead_without_collisions(name):
+    """Stage 1 with cars in view (two lanes, three lanes): under the scripted skills (stage 1's
+    teacher, every option drawn as stage 1 draws them) each episode brings a SUMO car within 1.2 m
+    ahead of some robot, in its lane, and no episode ends in a collision."""
     from hero_sumo.learn.sac import SACConfig, skill_env
 
-    env = skill_env("skills_traffic", SACConfig(), seed=0, camera_size=32)
+    env = skill_env(name, SACConfig(), seed=0, camera_size=32)
     try:
         for seed in range(3):
             env.reset(seed=seed)
