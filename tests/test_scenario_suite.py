@@ -140,12 +140,14 @@ def _check(*args):
                           text=True, timeout=300)
 
 
-@pytest.mark.parametrize("name", SUITE + ["skills"])
+@pytest.mark.parametrize("name", sorted(shipped_scenarios()))
 def test_scenario_check_reports_every_shipped_scenario(name):
     out = _check(name)
     assert out.returncode == 0, out.stderr
     assert "learners" in out.stdout and "forced on SUMO's command line" in out.stdout and not out.stderr.strip()
-    if name != "skills":
+    if name.startswith("skills"):
+        assert "no learner starts behind a blocker" in out.stdout and "merger" not in out.stdout
+    else:
         assert "merger" in out.stdout and "(blocker)" in out.stdout
     if name in ("merge_traffic", "three_lane"):
         assert "flow behind" in out.stdout
