@@ -1,7 +1,7 @@
 """The task is solvable, the metrics mean what they say, and any SUMO scenario works."""
 
 import numpy as np
-from conftest import MERGE
+from conftest import MERGE, ROOT
 from helpers import ROBOT_VTYPES, build_net, write_scenario
 
 import hero_sumo
@@ -89,3 +89,21 @@ def test_episode_video_is_written(tmp_path):
     import imageio.v2 as imageio
 
     assert len(imageio.mimread(out)) == len(frames)
+
+
+def test_rule_policy_benchmark_takes_env_options_and_refuses_a_bad_one_in_one_line(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    script = [sys.executable, "benchmarks/rule_policy.py", str(MERGE)]
+    bad = subprocess.run([*script, "--env", "shufle_starts=true"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.count("\n") == 1 and "shufle_starts" in bad.stderr and "shuffle_starts" in bad.stderr
+    out = tmp_path / "rule.json"
+    good = subprocess.run([*script, "--episodes", "2", "--env", "shuffle_starts=true", "--out", str(out)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert good.returncode == 0, good.stderr
+    rec = json.loads(out.read_text())
+    assert rec["env"] == {"shuffle_starts": True} and rec["episodes"] == 2 and rec["skills"] == "scripted"
+    assert 0.0 <= rec["success_rate"] <= 1.0 and rec["success_rate"] + rec["collision_rate"] <= 1.0
