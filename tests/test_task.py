@@ -1,5 +1,9 @@
 """The task is solvable, the metrics mean what they say, and any SUMO scenario works."""
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 from conftest import MERGE, ROOT
 from helpers import ROBOT_VTYPES, build_net, write_scenario
@@ -92,10 +96,6 @@ def test_episode_video_is_written(tmp_path):
 
 
 def test_rule_policy_benchmark_takes_env_options_and_refuses_a_bad_one_in_one_line(tmp_path):
-    import json
-    import subprocess
-    import sys
-
     script = [sys.executable, "benchmarks/rule_policy.py", str(MERGE)]
     bad = subprocess.run([*script, "--env", "shufle_starts=true"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and bad.stdout == ""
