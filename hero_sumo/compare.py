@@ -556,7 +556,9 @@ def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, pa
         for k in range(skill_sets):
             rule = out / "skills" / f"rule-{k}_{Path(sc).stem}.json"
             if not rule.exists() and skills_file(skills_root, k).exists():
-                _rule_row(rule, sc, skills_file(skills_root, k), cfg, episodes, scenario=sc)
+                rule.parent.mkdir(parents=True, exist_ok=True)
+                _rule_row(rule, sc, skills_file(skills_root, k), cfg, episodes, skills=str(skills_file(skills_root, k)),
+                          skill_set=k, evaluated_on=Path(sc).stem, shuffle_starts=bool(cfg.env.get("shuffle_starts", False)))
 
 
 def chosen_values(path: Path, algo: str) -> dict:

@@ -274,3 +274,21 @@ def test_a_series_decides_skip_and_resume_when_a_runs_turn_comes(tmp_path, monke
     assert launched == [("hero-s0", False), ("hero-s2", False)]  # d2 skipped, d3 started afresh
     out = capsys.readouterr().out
     assert "failed (exit 3): see" in out and ".hero-s0.log" in out and out.count("failed") == 1
+
+
+def test_the_rule_row_on_a_held_out_scenario_is_measured_with_the_series_env(tmp_path, tiny_skills):
+    import shutil
+
+    from hero_sumo.compare import evaluate_elsewhere, rule_rows
+
+    root = tmp_path / "skills_root"
+    (root / "set-0").mkdir(parents=True)
+    shutil.copy(tiny_skills, root / "set-0" / "skills.pt")
+    out = tmp_path / "cmp"
+    evaluate_elsewhere([], [str(ROOT / "scenarios" / "bend_heldout.sumocfg")], out, 1, 1, 1, root,
+                       ["--env=shuffle_starts=true", "--mix=scenarios/s_bend.sumocfg"])
+    row = json.loads((out / "skills" / "rule-0_bend_heldout.json").read_text())
+    assert row["algo"] == "rule" and row["evaluated_on"] == "bend_heldout" and row["skill_set"] == 0
+    assert row["shuffle_starts"] is True and row["episodes"] == 1 and row["skills"] == str(root / "set-0" / "skills.pt")
+    assert row["success_rate"] + row["collision_rate"] + row["off_road_rate"] <= 1.0
+    assert [r["skill_set"] for r in rule_rows(out, "bend_heldout")] == [0] and rule_rows(out) == []
