@@ -451,6 +451,7 @@ def _rule_row(path: Path, scenario: str, skills_path: Path, cfg, episodes: int, 
         metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
     finally:
         env.close()
+    path.parent.mkdir(parents=True, exist_ok=True)  # OUT/skills may not exist where the skills are another comparison's
     _atomic_text(path, json.dumps({"algo": "rule", **fields, **metrics}, indent=2))
 
 
@@ -555,10 +556,9 @@ def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, pa
         cfg.env = {**cfg.env, **_env_options(extra)}
         for k in range(skill_sets):
             rule = out / "skills" / f"rule-{k}_{Path(sc).stem}.json"
-            if not rule.exists() and skills_file(skills_root, k).exists():
-                rule.parent.mkdir(parents=True, exist_ok=True)
-                _rule_row(rule, sc, skills_file(skills_root, k), cfg, episodes, skills=str(skills_file(skills_root, k)),
-                          skill_set=k, evaluated_on=Path(sc).stem, shuffle_starts=bool(cfg.env.get("shuffle_starts", False)))
+            if not rule.exists() and (skills := skills_file(skills_root, k)).exists():
+                _rule_row(rule, sc, skills, cfg, episodes, skills=str(skills), skill_set=k, evaluated_on=Path(sc).stem,
+                          shuffle_starts=bool(cfg.env.get("shuffle_starts", False)))
 
 
 def chosen_values(path: Path, algo: str) -> dict:
