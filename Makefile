@@ -33,8 +33,10 @@ bench: venv
 networks: venv
 	cd networks && for c in *.netccfg; do $(SUMO_BIN)/netconvert -c $$c || exit 1; done
 
+# ruff, and the layers: no import from a lower layer to a higher one, no import cycle (tests/support/layers.py)
 lint: venv
 	$(BIN)/ruff check hero_sumo tests benchmarks
+	$(BIN)/python -m tests.support.layers
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -3,7 +3,7 @@
 The frozen skills' numpy forward pass (``GreedySkillsNumpy``: what every rollout worker, the
 validation process and the evaluation call for every robot at every control step) with numpy's
 BLAS at its default thread count (one per core) and limited to one thread
-(``hero_sumo.learn.threads.one_thread``), for 1, 3 and 5 robots' images at once. ``--busy N``
+(``hero_sumo.learn.run.threads.one_thread``), for 1, 3 and 5 robots' images at once. ``--busy N``
 runs N processes that spin beside it, as a training run's other processes do (the learner and
 the validation process beside a rollout worker on 2 cores).
 
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     import numpy as np
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from hero_sumo.learn.sac import GreedySkillsNumpy, load_skills
+    from hero_sumo.learn.skills import GreedySkillsNumpy, load_skills
 
     agent = load_skills(args.skills)
     g = GreedySkillsNumpy(agent)

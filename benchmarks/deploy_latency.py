@@ -42,12 +42,12 @@ def main(argv=None) -> int:
     import torch
 
     import hero_sumo
-    from hero_sumo.export import export_run
+    from hero_sumo.deploy.export import export_run
     from hero_sumo.learn.checkpoints import safe_load
-    from hero_sumo.learn.config import config_from_json
-    from hero_sumo.learn.rollout import make_learner
-    from hero_sumo.learn.sac import load_skills, preprocess_image, skill_extras
-    from hero_sumo.learn.threads import one_thread
+    from hero_sumo.learn.run.config import config_from_json
+    from hero_sumo.learn.run.rollout import make_learner
+    from hero_sumo.learn.run.threads import one_thread
+    from hero_sumo.learn.skills import load_skills, preprocess_image, skill_extras
 
     one_thread()
     run = args.run_dir

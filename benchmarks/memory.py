@@ -47,13 +47,13 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="only the JSON line")
     args = p.parse_args(argv)
 
-    from hero_sumo.learn.threads import one_thread
+    from hero_sumo.learn.run.threads import one_thread
 
     one_thread()
     import hero_sumo
-    from hero_sumo.controllers import RulePolicy
-    from hero_sumo.learn.rollout import LearnedSkills
-    from hero_sumo.learn.sac import load_skills
+    from hero_sumo.learn.run.rollout import LearnedSkills
+    from hero_sumo.learn.skills import load_skills
+    from hero_sumo.task.controllers import RulePolicy
 
     env = hero_sumo.parallel_env(args.scenario, level="option", seed=0, camera_size=32, time_limit=args.time_limit,
                                  skills=LearnedSkills(load_skills(args.skills)))

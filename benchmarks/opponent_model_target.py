@@ -36,11 +36,11 @@ def measure(run: Path, samples: int) -> dict:
     import numpy as np
     import torch
 
-    from hero_sumo.env import parallel_env
+    from hero_sumo.envs import parallel_env
+    from hero_sumo.learn.algos.hero import N_OPTIONS, Hero, expected_next_value_all
     from hero_sumo.learn.checkpoints import safe_load
-    from hero_sumo.learn.config import config_from_json
-    from hero_sumo.learn.hero import N_OPTIONS, Hero, expected_next_value_all
-    from hero_sumo.learn.rollout import make_learner
+    from hero_sumo.learn.run.config import config_from_json
+    from hero_sumo.learn.run.rollout import make_learner
 
     cfg = config_from_json(json.loads((run / "config.json").read_text()))
     env = parallel_env(cfg.scenario, level="option", seed=0, **cfg.env)

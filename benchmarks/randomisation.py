@@ -38,8 +38,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path)
     args = p.parse_args(argv)
 
-    from hero_sumo.learn.sac import evaluate_skills, load_skills
-    from hero_sumo.learn.threads import one_thread
+    from hero_sumo.learn.run.threads import one_thread
+    from hero_sumo.learn.skills import evaluate_skills, load_skills
 
     one_thread()
     named = []

@@ -27,7 +27,7 @@ def main(argv=None) -> int:
     if args.skills and not Path(args.skills).is_file():
         print(f"error: {args.skills}: skills file not found", file=sys.stderr)
         return 2
-    from hero_sumo.env import make_config as make_env_config
+    from hero_sumo.envs import make_config as make_env_config
     from hero_sumo.train import parse_assignments
 
     try:
@@ -37,13 +37,13 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
-    from hero_sumo.controllers import RulePolicy
-    from hero_sumo.env import parallel_env
-    from hero_sumo.learn.config import EVAL_SEED0, make_config
-    from hero_sumo.learn.rollout import option_env
-    from hero_sumo.learn.sac import load_skills
-    from hero_sumo.learn.threads import one_thread
-    from hero_sumo.policies import run_episodes
+    from hero_sumo.envs import parallel_env
+    from hero_sumo.envs.policies import run_episodes
+    from hero_sumo.learn.run.config import EVAL_SEED0, make_config
+    from hero_sumo.learn.run.rollout import option_env
+    from hero_sumo.learn.run.threads import one_thread
+    from hero_sumo.learn.skills import load_skills
+    from hero_sumo.task.controllers import RulePolicy
 
     one_thread()
     cfg = make_config(args.scenario)

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hero_sumo._cli import HelpFormatter
+
 DEFAULT_SCENARIO = "merge"  # the shipped scenario of that name
 
 
@@ -34,7 +36,7 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
     """Skill-level env steps/s with the given sensors read every step, against the floor of its
     components: Bullet physics, the sensors and SUMO, each call timed on its own inside the same
     steps (so on the very states the run visits); the rest is the env's own overhead."""
-    from .env import parallel_env
+    from hero_sumo.envs import parallel_env
 
     if sensors not in SENSORS:
         raise ValueError(f"sensors must be one of {', '.join(SENSORS)}, got {sensors!r}")
@@ -109,11 +111,11 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
     the rest); training as ``train`` runs it, ``workers`` rollout processes stepping while this
     process learns."""
 
-    from .learn.config import episode_seed, make_config
-    from .learn.rollout import make_learner, option_env, run_episode
-    from .learn.sac import load_skills
-    from .learn.threads import one_thread
-    from .learn.workers import RolloutCollector
+    from hero_sumo.learn.run.config import episode_seed, make_config
+    from hero_sumo.learn.run.rollout import make_learner, option_env, run_episode
+    from hero_sumo.learn.run.threads import one_thread
+    from hero_sumo.learn.run.workers import RolloutCollector
+    from hero_sumo.learn.skills import load_skills
 
     one_thread()
     skills = Path(skills)
@@ -207,7 +209,7 @@ def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 3
 
 def _worker(args) -> float:
     scenario, steps, seed = args
-    from .learn.threads import one_thread
+    from hero_sumo.learn.run.threads import one_thread
 
     one_thread()
     return run(scenario, steps=steps, seed=seed, lidar_threads=1)["steps_per_s"]
@@ -229,8 +231,8 @@ def scaling(scenario=DEFAULT_SCENARIO, steps: int = 300, workers: int = 2) -> di
 
 def reset_times(scenario=DEFAULT_SCENARIO, repeats: int = 20) -> dict:
     """Mean ms of SUMO's reset strategies: load with a new seed, and loadState of the start."""
-    from .scenario import Scenario
-    from .sumo_sim import SumoSimulation
+    from hero_sumo.sim.scenario import Scenario
+    from hero_sumo.sim.sumo import SumoSimulation
 
     sim = SumoSimulation(Scenario.load(scenario))
     try:
@@ -248,10 +250,10 @@ def reset_times(scenario=DEFAULT_SCENARIO, repeats: int = 20) -> dict:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m hero_sumo.bench", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                                formatter_class=HelpFormatter)
     p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="a .sumocfg, or a shipped scenario's name (default merge)")
-    p.add_argument("--steps", type=int, default=300)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=300, help="timed control steps of each measurement")
+    p.add_argument("--seed", type=int, default=0, help="the episodes' seed")
     p.add_argument("--workers", type=int, default=1, help="also measure N worker processes at once against one")
     p.add_argument("--sensors", choices=list(SENSORS), default="both", help="which sensors every step reads (default both)")
     p.add_argument("--renderer", choices=["raster", "tiny"], default="raster", help="camera renderer (tiny: TinyRenderer)")
@@ -262,7 +264,7 @@ def main(argv=None) -> int:
     p.add_argument("--warmup", type=int, default=20, help="--train: untimed episodes after updates start")
     p.add_argument("--skills", default=str(DEFAULT_SKILLS), help="--train: the frozen skills (default the committed ones)")
     args = p.parse_args(argv)
-    from .scenario import ScenarioError
+    from hero_sumo.sim.scenario import ScenarioError
 
     if args.train:
         try:

@@ -15,7 +15,8 @@ import os
 import sys
 from pathlib import Path
 
-from .scenario import Scenario, ScenarioError
+from hero_sumo._cli import HelpFormatter
+from hero_sumo.sim.scenario import Scenario, ScenarioError
 
 
 def format_table(rows: dict[str, dict]) -> str:
@@ -48,19 +49,19 @@ def _write_result(run_dir: Path, result: dict, args) -> Path:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.evaluate", description=__doc__)
-    p.add_argument("run_dir")
+    p = argparse.ArgumentParser(prog="python -m hero_sumo.evaluate", description=__doc__, formatter_class=HelpFormatter)
+    p.add_argument("run_dir", help="a run directory (config.json, checkpoints/)")
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes (0: none, with --video: only the video)")
     p.add_argument("--scenario", help="evaluate on another scenario than the one trained on")
-    p.add_argument("--checkpoint", default="best", choices=["best", "last"])
+    p.add_argument("--checkpoint", default="best", choices=["best", "last"], help="which checkpoint to evaluate")
     p.add_argument("--video", help="also write one greedy episode as .mp4 or .gif")
     p.add_argument("--rule", action="store_true", help="also evaluate the rule policy on the run's skills (eval_rule.json)")
     args = p.parse_args(argv)
-    from .learn.config import EVAL_SEED0, config_from_json
-    from .learn.rollout import make_learner, option_env
-    from .learn.sac import load_skills
-    from .learn.threads import one_thread
-    from .learn.trainer import evaluate_run, run_skills, trained_agents
+    from hero_sumo.learn.run.config import EVAL_SEED0, config_from_json
+    from hero_sumo.learn.run.rollout import make_learner, option_env
+    from hero_sumo.learn.run.threads import one_thread
+    from hero_sumo.learn.run.trainer import evaluate_run, run_skills, trained_agents
+    from hero_sumo.learn.skills import load_skills
 
     one_thread()
 
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
         _write_result(run_dir, result, args)
     rows = {f"{result['algo']} ({result['checkpoint']})": result} if result is not None else {}
     if args.rule and result is not None:
-        from .learn.trainer import evaluate_rule_policy
+        from hero_sumo.learn.run.trainer import evaluate_rule_policy
 
         rule = evaluate_rule_policy(run_dir, episodes=args.episodes, scenario=args.scenario)
         rname = "eval_rule.json" if not args.scenario else f"eval_rule_{Path(args.scenario).stem}.json"
@@ -91,8 +92,8 @@ def main(argv=None) -> int:
     if rows:
         print(format_table(rows))
     if args.video:
-        from .learn.checkpoints import safe_load
-        from .render import record_episode, write_video
+        from hero_sumo.envs.render import record_episode, write_video
+        from hero_sumo.learn.checkpoints import safe_load
 
         cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
         skills = load_skills(run_skills(run_dir, cfg))

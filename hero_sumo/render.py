@@ -1,203 +1,45 @@
-"""Bird's-eye frames of an episode and episode videos.
+"""python -m hero_sumo.render SCENARIO [--policy rule|keep-lane|random] [--out episode.mp4]
 
-    python -m hero_sumo.render scenarios/merge.sumocfg --policy scripted --out episode.mp4
-
-The road picture is the same one the robots' cameras see as ground texture (road.py); robots are
-coloured by their running option, SUMO's vehicles by their SUMO colour.
+Writes a video of one option-level episode with the bird's-eye view.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-from pathlib import Path
 
-import cv2
-import numpy as np
-
-from .options import OPTION_NAMES
-
-OPTION_COLORS = {  # RGB
-    -1: (200, 200, 200),
-    0: (40, 140, 255),  # keep lane
-    1: (255, 200, 0),  # slow down
-    2: (60, 200, 90),  # accelerate
-    3: (230, 60, 200),  # lane change
-}
-
-
-class BirdsEye:
-    """Renders the env's current instant as an RGB array (H, W, 3) uint8."""
-
-    def __init__(self, env, window_m: float = 4.0):
-        self.env = env
-        self.window_m = window_m
-        self.road = env.cosim.world.road
-        self.width = env.cfg.render_width
-        x0, y0, x1, y1 = env.geometry.bounds
-        self.height_m = min(max(y1 - y0 + 0.6, 1.2), window_m * 0.75)
-        self.height = int(round(self.width * self.height_m / window_m)) // 2 * 2
-        self.ppm_out = self.width / window_m
-
-    def _view_centre(self) -> tuple[float, float]:
-        pts = np.array([(s.x, s.y) for s in self.env.cosim.learners.values()])
-        x0, y0, x1, y1 = self.env.geometry.bounds
-        cx = float(np.clip(pts[:, 0].mean() + 0.5, x0 + self.window_m / 2 - 1, x1 - self.window_m / 2 + 1))
-        cy = float(pts[:, 1].mean()) if (y1 - y0) > self.height_m else (y0 + y1) / 2
-        return cx, cy
-
-    def _background(self, cx: float, cy: float) -> np.ndarray:
-        r = self.road
-        scale = r.ppm / self.ppm_out
-        # affine map from output pixels to road-image pixels
-        u0 = (cx - self.window_m / 2 - r.x_min) * r.ppm
-        v0 = (r.y_max - (cy + self.height_m / 2)) * r.ppm
-        m = np.array([[scale, 0, u0], [0, scale, v0]], np.float32)
-        return cv2.warpAffine(r.image, m, (self.width, self.height), flags=cv2.INTER_AREA | cv2.WARP_INVERSE_MAP,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=(96, 128, 84))
-
-    def frame(self) -> np.ndarray:
-        env = self.env
-        cs = env.cosim
-        cx, cy = self._view_centre()
-        img = self._background(cx, cy)
-        k = self.ppm_out
-
-        def px(x, y):
-            return (x - (cx - self.window_m / 2)) * k, ((cy + self.height_m / 2) - y) * k
-
-        def box(x, y, yaw, length, width, color, outline=(20, 20, 20)):
-            c, s = math.cos(yaw), math.sin(yaw)
-            corners = [(x + c * dx - s * dy, y + s * dx + c * dy) for dx, dy in
-                       ((length / 2, width / 2), (length / 2, -width / 2), (-length / 2, -width / 2), (-length / 2, width / 2))]
-            pts = np.round(np.array([px(*p) for p in corners]) * 16).astype(np.int32)
-            cv2.fillPoly(img, [pts], color, cv2.LINE_AA, shift=4)
-            cv2.polylines(img, [pts], True, outline, 1, cv2.LINE_AA, shift=4)
-            nose = np.round(np.array([px(*corners[0]), px(*corners[1])]) * 16).astype(np.int32)
-            cv2.polylines(img, [nose], False, (255, 255, 255), 2, cv2.LINE_AA, shift=4)
-
-        for veh in cs.traffic.values():
-            box(veh.x, veh.y, veh.yaw, veh.length, veh.width, tuple(int(255 * c) for c in veh.color))
-        if env.cfg.render_lidar:
-            for a, rays in cs.scan(list(cs.learners)).items():
-                me = cs.learners[a]
-                ang = me.yaw + 2 * np.pi * np.arange(len(rays)) / len(rays)
-                d = rays * env.cfg.lidar_range
-                hit = rays < 0.999
-                for th, dist in zip(ang[hit][::3], d[hit][::3], strict=True):
-                    p0, p1 = px(me.x, me.y), px(me.x + dist * math.cos(th), me.y + dist * math.sin(th))
-                    cv2.line(img, tuple(int(v) for v in p0), tuple(int(v) for v in p1), (255, 80, 80), 1, cv2.LINE_AA)
-        for a, me in cs.learners.items():
-            o = env.option_states.get(a)
-            option = int(o.option) if o is not None else -1
-            spec = cs.specs[a]
-            outline = (255, 0, 0) if me.collision else (20, 20, 20)
-            box(me.x, me.y, me.yaw, spec.length, spec.width, OPTION_COLORS[option], outline)
-            u, v = px(me.x, me.y)
-            label = a.replace("learner_", "L")
-            cv2.putText(img, label, (int(u) - 12, int(v) - int(spec.width * k / 2) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                        (255, 255, 255), 1, cv2.LINE_AA)
-        panels = [self._header()]
-        if env.cfg.render_cameras:
-            panels.append(self._insets())
-        return np.concatenate([*panels, img], axis=0)
-
-    def _header(self) -> np.ndarray:
-        env = self.env
-        img = np.zeros((24, self.width, 3), np.uint8)
-        parts = [f"t={env.cosim.time:5.1f}s"]
-        for a in env.possible_agents:
-            o = env.option_states.get(a)
-            tag = " (merger)" if a == env.merger else ""
-            parts.append(f"{a.replace('learner_', 'L')}{tag}: {OPTION_NAMES[int(o.option)] if o is not None else '-'}")
-        cv2.putText(img, "   ".join(parts), (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
-        x = img.shape[1] - 6
-        for name, color in reversed(list(zip(OPTION_NAMES, [OPTION_COLORS[i] for i in range(4)], strict=True))):
-            (w, _), _ = cv2.getTextSize(name, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)
-            x -= w + 18
-            cv2.rectangle(img, (x, 7), (x + 10, 17), color, -1)
-            cv2.putText(img, name, (x + 13, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
-        return img
-
-    def _insets(self) -> np.ndarray:
-        """One strip with every robot's camera image, as the robot sees it."""
-        env = self.env
-        ids = list(env.cosim.learners)
-        images = env.cosim.images(ids)
-        size = 96
-        strip = np.full((size + 8, self.width, 3), 30, np.uint8)
-        for i, a in enumerate(ids):
-            x0 = 6 + i * (size + 8)
-            if x0 + size > self.width:
-                break
-            strip[4:4 + size, x0:x0 + size] = cv2.resize(images[a], (size, size), interpolation=cv2.INTER_NEAREST)
-            cv2.putText(strip, a.replace("learner_", "L"), (x0 + 3, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 0), 1, cv2.LINE_AA)
-        return strip
-
-
-def write_video(frames: list[np.ndarray], out: str | Path, fps: int) -> Path:
-    """Write frames to .mp4 (H.264 via imageio-ffmpeg) or .gif; a temp file is renamed into place."""
-    import imageio.v2 as imageio
-
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    if out.suffix.lower() == ".gif":
-        imageio.mimsave(tmp, frames, duration=1000 / fps, loop=0)
-    elif out.suffix.lower() == ".mp4":
-        with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error") as w:
-            for f in frames:
-                w.append_data(f)
-    else:
-        raise ValueError(f"{out}: video must end in .mp4 or .gif")
-    tmp.replace(out)
-    return out
-
-
-def record_episode(env, policy, seed: int, every: int = 1) -> tuple[list[np.ndarray], dict]:
-    """Run one option-level episode under ``policy(env) -> {agent: option}``, a frame per control step."""
-    frames: list[np.ndarray] = []
-    count = [0]
-
-    def grab(e):
-        count[0] += 1
-        if count[0] % every == 0:
-            frames.append(e.render())
-
-    env.reset(seed=seed)
-    frames.append(env.render())
-    env.unwrapped.frame_callback = grab
-    infos = {}
-    try:
-        while env.agents:
-            _, _, _, _, infos = env.step(policy(env))
-    finally:
-        env.unwrapped.frame_callback = None
-    return frames, next(iter(infos.values()))["episode"]
+from hero_sumo._cli import HelpFormatter
+from hero_sumo.envs.render import check_video_path, record_episode, write_video
 
 
 def main(argv=None) -> int:
-    from .controllers import RulePolicy
-    from .env import parallel_env
-    from .policies import RandomPolicy, keep_lane_policy
-    from .scenario import ScenarioError
+    from hero_sumo.envs import parallel_env
+    from hero_sumo.envs.policies import RandomPolicy, keep_lane_policy
+    from hero_sumo.sim.scenario import ScenarioError
+    from hero_sumo.task.controllers import RulePolicy
 
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.render", description="Write a video of one episode.")
-    p.add_argument("scenario")
-    p.add_argument("--policy", choices=["scripted", "keep-lane", "random"], default="scripted",
-                   help="scripted: the rule policy; keep-lane: never change lane; random: uniform options")
-    p.add_argument("--out", default="episode.mp4", help=".mp4 or .gif")
-    p.add_argument("--seed", type=int, default=0)
+    p = argparse.ArgumentParser(prog="python -m hero_sumo.render", description=__doc__, formatter_class=HelpFormatter)
+    p.add_argument("scenario", help="a .sumocfg, or a shipped scenario's name (e.g. merge)")
+    p.add_argument("--policy", choices=["rule", "keep-lane", "random"], default="rule",
+                   type=lambda s: "rule" if s == "scripted" else s,  # the name of earlier versions
+                   help="rule: the rule policy on the scripted skills; keep-lane: never change lane; random: uniform "
+                        "options (default: %(default)s)")
+    p.add_argument("--out", default="episode.mp4", help=".mp4 or .gif (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="the episode's seed (default: %(default)s)")
     p.add_argument("--fps", type=int, default=0, help="frames per second (default: real time x4)")
-    p.add_argument("--every", type=int, default=1, help="keep every n-th control step")
+    p.add_argument("--every", type=int, default=1, help="keep every n-th control step (default: %(default)s)")
     args = p.parse_args(argv)
+    try:
+        check_video_path(args.out)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     try:
         env = parallel_env(args.scenario, level="option", seed=args.seed, render_mode="rgb_array")
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    policies = {"scripted": RulePolicy(), "keep-lane": keep_lane_policy, "random": RandomPolicy(args.seed)}
+    policies = {"rule": RulePolicy(), "keep-lane": keep_lane_policy, "random": RandomPolicy(args.seed)}
     try:
         frames, episode = record_episode(env, policies[args.policy], args.seed, args.every)
     except ScenarioError as exc:

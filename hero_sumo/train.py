@@ -8,20 +8,24 @@ import argparse
 import sys
 from pathlib import Path
 
-from .scenario import Scenario, ScenarioError
+from hero_sumo._cli import HelpFormatter
+from hero_sumo.envs.config import parse_assignments
+from hero_sumo.sim.scenario import Scenario, ScenarioError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .learn.config import ALGOS, PRESETS
+    from hero_sumo.learn.algos import ALGOS
+    from hero_sumo.learn.run.config import PRESETS
 
     p = argparse.ArgumentParser(prog="python -m hero_sumo.train", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenario", help="a SUMO .sumocfg (e.g. scenarios/merge.sumocfg)")
-    p.add_argument("--algo", default="hero", choices=sorted(ALGOS))
+                                formatter_class=HelpFormatter)
+    p.add_argument("scenario", help="a SUMO .sumocfg (e.g. scenarios/merge.sumocfg), or a shipped scenario's name (e.g. merge)")
+    p.add_argument("--algo", default="hero", choices=sorted(ALGOS), help="the stage-2 learner")
     p.add_argument("--preset", default="default", choices=list(PRESETS),
-                   help="smoke: under a minute, for tests; default: about 17 min on 2 cores; paper: 14,000 episodes as in the paper")
+                   help="smoke: under a minute, for tests; default: 10-15 min on 2 cores; paper: 14,000 episodes as in the "
+                        "paper (default: %(default)s)")
     p.add_argument("--episodes", type=int, help="stage-2 episodes (overrides the preset)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="the run's seed: one seed, one trajectory")
     p.add_argument("--eval-episodes", type=int, help="greedy evaluation episodes after training (0: none, e.g. tuning runs)")
     p.add_argument("--run-dir", help="default: runs/<scenario>-<algo>-<preset>-s<seed>")
     p.add_argument("--skills", help="a skills.pt from an earlier run: skip stage 1")
@@ -41,32 +45,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--learner", action="append", default=[], metavar="KEY=VALUE",
                    help="a learner option (the algorithm's config), e.g. --learner critic_lr=3e-4; repeatable")
     p.add_argument("--discount-unit", choices=["option_duration", "decision"],
-                   help="SMDP discount per option duration (default) or per decision of the joint process")
+                   help="SMDP discount per option duration (default: option_duration) or per decision of the joint process")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
-
-
-def parse_assignments(items: list[str], what: str) -> dict:
-    """KEY=VALUE pairs; VALUE as JSON where it parses (numbers, true/false, lists), else a string."""
-    import json
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--{what} expects KEY=VALUE, got {item!r}")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
 
 
 def config_from_args(args):
     """The run's TrainConfig from the command line; every mistake a user can make here raises
     ScenarioError, FileNotFoundError or ValueError with the fix, before anything is written."""
-    from .env import make_config as env_config
-    from .learn.config import learner_config, make_config
+    from hero_sumo.envs import make_config as env_config
+    from hero_sumo.learn.run.config import learner_config, make_config
 
     first = Scenario.load(args.scenario)
     for other in args.mix:
@@ -113,15 +101,16 @@ def config_from_args(args):
     cfg = make_config(args.scenario, args.preset, **overrides)
     unknown = sorted(set(learner_opts) - set(vars(learner_config(cfg))))
     if unknown:
-        raise ValueError(f"{args.algo} has no option(s) {', '.join(unknown)}; see its config dataclass in hero_sumo/learn")
+        valid = ", ".join(sorted(vars(learner_config(cfg))))
+        raise ValueError(f"{args.algo} has no option(s) {', '.join(unknown)}; valid: {valid}")
     return cfg
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from .learn.checkpoints import NonFiniteLoss
-    from .learn.trainer import train
-    from .learn.workers import WorkersFailing
+    from hero_sumo.learn.checkpoints import NonFiniteLoss
+    from hero_sumo.learn.run.trainer import train
+    from hero_sumo.learn.run.workers import WorkersFailing
 
     try:
         cfg = config_from_args(args)  # bad input fails here, before anything is written

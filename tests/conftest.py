@@ -1,20 +1,15 @@
-import sys
-from pathlib import Path
-
 import pytest
 
-from hero_sumo.learn.threads import one_thread
+from hero_sumo.learn.run.threads import one_thread
+from tests.support import ROOT
 
 one_thread()  # small networks on 2 shared cores: more threads only contend (as in rollout workers)
-sys.path.insert(0, str(Path(__file__).parent))
-ROOT = Path(__file__).resolve().parents[1]
-MERGE = ROOT / "scenarios" / "merge.sumocfg"
 
 
 @pytest.fixture(scope="session")
 def nets(tmp_path_factory):
     """Nets built once per session with netconvert: straight 1-, 2- and 3-lane, and a curved 2-lane arc."""
-    from helpers import curved_net, straight_net
+    from tests.support.scenarios import curved_net, straight_net
 
     d = tmp_path_factory.mktemp("nets")
     return {"straight": straight_net(d), "three": straight_net(d, lanes=3), "one": straight_net(d, lanes=1),
@@ -24,7 +19,7 @@ def nets(tmp_path_factory):
 @pytest.fixture
 def cosim_factory():
     """Make CoSims that are closed after the test, whatever happens."""
-    from hero_sumo.cosim import CoSim
+    from hero_sumo.sim.cosim import CoSim
 
     made = []
 
@@ -41,7 +36,7 @@ def cosim_factory():
 @pytest.fixture(scope="session")
 def tiny_skills(tmp_path_factory):
     """Skills cloned from the scripted teacher in a few seconds: enough to drive the robots."""
-    from hero_sumo.learn.sac import SACConfig, save_skills, train_skills
+    from hero_sumo.learn.skills import SACConfig, save_skills, train_skills
     cfg = SACConfig(demo_steps=300, bc_updates=60, sac_steps=0, episode_time=6.0)
     agent = train_skills(ROOT / "scenarios" / "skills.sumocfg", cfg, seed=0)
     path = tmp_path_factory.mktemp("skills") / "skills.pt"

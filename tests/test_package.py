@@ -5,7 +5,8 @@ import sys
 import zipfile
 
 import pytest
-from conftest import ROOT
+
+from tests.support import ROOT
 
 
 def runtime_files() -> list[str]:
@@ -60,7 +61,7 @@ def test_a_wheel_holds_every_runtime_file_and_runs_five_steps_from_another_folde
 
 
 def test_a_shipped_scenario_is_found_by_name_and_a_wrong_name_lists_them(tmp_path):
-    from hero_sumo.scenario import Scenario, ScenarioError, shipped_scenarios
+    from hero_sumo.sim.scenario import Scenario, ScenarioError, shipped_scenarios
 
     assert {"merge", "skills"} <= set(shipped_scenarios())
     assert Scenario.load("merge").path == (ROOT / "scenarios" / "merge.sumocfg").resolve()

@@ -90,3 +90,36 @@ class AgentReplay:
         for k, v in self.data.items():
             for i, s in enumerate(self.size):
                 v[i, : int(s)] = torch.as_tensor(np.asarray(state[k][i]), dtype=v.dtype)
+
+
+class SMDPAccumulator:
+    """One agent's running option as an SMDP transition, discounted by elapsed control steps:
+    R = Σ_j γ^(j / steps_per_option) r_j over the option's control steps j, and k = elapsed steps /
+    steps_per_option, so the bootstrap γ^k discounts by the time the option took, in units of an
+    option's duration (1 s), whoever decided in between (the same unit for every learner)."""
+
+    def __init__(self, gamma: float, steps_per_option: int = 1):
+        self.gamma, self.spo = gamma, max(1, int(steps_per_option))
+        self.start = None
+
+    def begin(self, obs: np.ndarray, option: int, others: np.ndarray, extra: dict | None = None) -> None:
+        """``extra``: what centralised learners also keep (every agent's observation, joint options)."""
+        self.start = (obs, option, others, extra or {})
+        self.ret, self.steps = 0.0, 0
+
+    def add(self, rewards) -> None:
+        """The team rewards of the control steps that just elapsed (a number counts as one step)."""
+        for r in np.atleast_1d(np.asarray(rewards, dtype=float)):
+            self.ret += self.gamma ** (self.steps / self.spo) * float(r)
+            self.steps += 1
+
+    @property
+    def k(self) -> float:
+        return self.steps / self.spo
+
+    def close(self, next_obs: np.ndarray, terminated: bool, next_extra: dict | None = None) -> dict:
+        """The transition; ``terminated`` False for a time limit (bootstrapped with γ^k)."""
+        obs, option, others, extra = self.start
+        self.start = None
+        return {"obs": obs, "option": option, "others": others, "ret": self.ret, "next_obs": next_obs,
+                "k": self.k, "done": float(terminated), **extra, **(next_extra or {})}

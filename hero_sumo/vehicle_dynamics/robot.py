@@ -6,8 +6,8 @@ import math
 import os
 from pathlib import Path
 
-from .._bullet import pybullet
-from .kinematics import RobotSpec, wheel_speeds
+from hero_sumo._bullet import pybullet
+from hero_sumo.vehicle_dynamics.kinematics import RobotSpec, wheel_speeds
 
 _TEMPLATE = Path(__file__).with_name("robot.urdf.in")
 WHEEL_FRICTION = 1.0  # the wheels' lateral friction (rubber on the mat)

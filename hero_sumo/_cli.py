@@ -1,0 +1,21 @@
+"""What the commands share, and nothing of the package: one help formatter, so every command's
+``--help`` keeps its description's layout and shows each option's default."""
+
+from __future__ import annotations
+
+import argparse
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """The description as written; each option's help ends with its default, where it has one
+    that says something (not None, False or an empty list) and the help does not name it already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        silent = default is None or default is False or default is argparse.SUPPRESS or (isinstance(default, list) and not default)
+        if "%(default)" in text or "default" in text.lower() or silent or isinstance(action, argparse._HelpAction):
+            return text
+        if action.option_strings or action.nargs in (argparse.OPTIONAL, argparse.ZERO_OR_MORE):
+            return f"{text} (default: %(default)s)" if text else "(default: %(default)s)"
+        return text

@@ -1,0 +1,1 @@
+"""Read-only over run directories: rliable statistics, tables, plots, the results report."""

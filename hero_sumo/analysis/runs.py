@@ -1,0 +1,98 @@
+"""Reading run directories and comparisons (read-only): configs, evaluations, the rule policy's rows,
+summaries, and the naming conventions of a series."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+METHODS = ["hero", "hero-noom", "hero-noom-actor", "hero-noom-target", "idqn", "coma", "maddpg", "maac", "mappo"]
+ALGO_ORDER = [*METHODS, "rule"]
+
+
+def tuning_family(algo: str) -> str:
+    return "hero" if algo.startswith("hero") else algo
+
+
+def tuning_name(fam: str, values: dict) -> str:
+    """A tuning run's name without its seed (its directory is OUT/tuning/NAME-sSEED)."""
+    return "-".join([fam, *(f"{k}{v:g}" for k, v in sorted(values.items()))])
+
+
+def run_config(run_dir: Path) -> dict:
+    """A run's config.json ({} where it is missing or unreadable)."""
+    try:
+        return json.loads((run_dir / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def skills_set(run_dir: Path) -> str | None:
+    """The name of the set of skills (``set-K``) a run's config.json says it was trained on."""
+    used = run_config(run_dir).get("skills_file")
+    return Path(used).parent.name if used else None
+
+
+def _differs(a, b) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return not math.isclose(a, b, rel_tol=1e-9)
+    return a != b
+
+
+def values_off(run_dir: Path, values: dict) -> list[str]:
+    """``key=had not wanted`` for each of ``values`` the run was trained with otherwise."""
+    had = run_config(run_dir).get("learner_resolved", {})
+    return [f"{k}={had.get(k)} not {v}" for k, v in values.items() if _differs(had.get(k), v)]
+
+
+def load_runs(run_dirs: list[Path]) -> dict[str, list[dict]]:
+    """Complete, evaluated runs grouped by method: seed, eval (best.pt), eval_last, dir."""
+    groups: dict[str, list[dict]] = {}
+    for d in run_dirs:
+        cfg = json.loads((d / "config.json").read_text())
+        ev = json.loads((d / "eval.json").read_text())
+        if not ev.get("episodes"):
+            continue  # trained, not evaluated (a tuning run)
+        last = json.loads((d / "eval_last.json").read_text()) if (d / "eval_last.json").exists() else None
+        groups.setdefault(cfg["algo"], []).append({"seed": cfg["seed"], "eval": ev, "last": last, "dir": d,
+                                                   "skills": cfg.get("skills_file"),
+                                                   "stage2_s": ev.get("timings", {}).get("stage2_s")})
+    for runs in groups.values():
+        runs.sort(key=lambda r: r["seed"])
+    return groups
+
+
+def load_summaries(dirs: list[Path]) -> dict[str, dict]:
+    """DIR/summary.json of each comparison, by the directory's name (the scenario's, by convention)."""
+    out = {}
+    for d in dirs:
+        f = d / "summary.json"
+        if not f.is_file():
+            raise FileNotFoundError(f"{f}: no summary; run python -m hero_sumo.compare {d}/*-s[0-9] --out {d} first")
+        try:
+            out[d.name] = json.loads(f.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{f}: not a summary.json ({exc}); write it again with python -m hero_sumo.compare") from exc
+        if "algos" not in out[d.name]:
+            raise ValueError(f"{f}: not a summary.json (no 'algos'); write it again with python -m hero_sumo.compare")
+    return out
+
+
+def rule_rows(out: Path, stem: str | None = None, run_dirs: list[Path] | None = None) -> list[dict]:
+    """The rule policy's evaluations, one per set of skills (OUT/skills/rule-K.json, or
+    rule-K_<stem>.json on another scenario); with ``run_dirs``, only the sets those runs were
+    trained on (all, where a run's config.json names no set-K)."""
+    used = {skills_set(d) for d in run_dirs or []}
+    keep = used if used and all(u and u.startswith("set-") for u in used) else None
+    rows = []
+    for f in sorted((out / "skills").glob("rule-*.json")):
+        k, _, where = f.stem[len("rule-"):].partition("_")
+        if (where or None) == stem and (keep is None or f"set-{k}" in keep):
+            rows.append({**json.loads(f.read_text()), "skill_set": int(k)})
+    return rows
+
+
+def ordered(algos) -> list[str]:
+    """Methods in the report's order (HERO and its ablations, the baselines, the rule policy)."""
+    return sorted(algos, key=lambda a: ALGO_ORDER.index(a) if a in ALGO_ORDER else 99)

@@ -1,0 +1,228 @@
+"""A trained run as ONNX models that run without torch (onnxruntime; see ``hero_sumo.deploy``):
+
+  DIR/<learner>.high_level.onnx   lidar, speed, lane -> option scores (the greedy option is the argmax)
+  DIR/skills.onnx                 camera image, speed, lane, option, direction -> normalised (v, ω)
+  DIR/controller.json             what every input is (shapes, units, normalisation), the option
+                                  names, bounds and durations, the lane-change termination, files
+
+Every robot runs the same skills (one option-conditioned policy, as in training); each learner has
+its own high-level actor. HERO's actor includes its opponent model (the actor reads the model's
+predictions of the others' options, computed from the robot's own observation); the baselines'
+decentralised actors are exported the same way (IDQN: its Q-values, argmax greedy).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from hero_sumo.learn.networks import member_state, mlp
+from hero_sumo.task.options import BOUNDS, N_OPTIONS, OPTION_NAMES, OptionConfig
+
+FORMAT = 1
+RGB_TO_GRAY = (4899.0, 9617.0, 1868.0)  # OpenCV's fixed-point RGB2GRAY: (R 4899 + G 9617 + B 1868 + 8192) >> 14
+
+
+class Featurizer(nn.Module):
+    """flatten_obs in torch: lidar min-pooled into sectors, speed x 5, lane one-hot (, others)."""
+
+    def __init__(self, rays: int, sectors: int):
+        super().__init__()
+        self.rays, self.sectors = rays, sectors if sectors and rays % sectors == 0 else 0
+
+    def forward(self, lidar, speed, lane, others=None):
+        if self.sectors:
+            lidar = lidar.reshape(lidar.shape[0], self.sectors, self.rays // self.sectors).amin(-1)
+        parts = [lidar, speed * 5.0, lane] + ([others] if others is not None else [])
+        return torch.cat(parts, -1)
+
+
+def _plain(batched: nn.Module, i: int, sizes: list[int], activation=nn.ReLU) -> nn.Sequential:
+    net = mlp(sizes, activation=activation)
+    net.load_state_dict(member_state(batched, i))
+    return net.eval()
+
+
+class _Softmax(nn.Module):
+    def __init__(self, net: nn.Module, prefix: torch.Tensor | None = None):
+        super().__init__()
+        self.net = net
+        self.register_buffer("prefix", prefix if prefix is not None else torch.zeros(0))
+
+    def forward(self, x):
+        if self.prefix.numel():  # a shared actor's agent one-hot id
+            x = torch.cat([x, self.prefix.expand(x.shape[0], -1)], -1)
+        return torch.softmax(self.net(x), -1)
+
+
+class _HeroActor(nn.Module):
+    """π_i(o | s, ô_-i): the opponent model's predictions from the robot's own s, fed to the actor."""
+
+    def __init__(self, opp: nn.Module | None, actor: nn.Module, m: int, use_model: bool):
+        super().__init__()
+        self.opp, self.actor, self.m, self.use_model = opp, actor, m, use_model
+
+    def forward(self, x):
+        if self.use_model and self.opp is not None:
+            pred = torch.softmax(self.opp(x).reshape(x.shape[0], self.m, N_OPTIONS), -1).flatten(1)
+        else:
+            pred = x.new_zeros(x.shape[0], self.m * N_OPTIONS)
+        return torch.softmax(self.actor(torch.cat([x, pred], -1)), -1)
+
+
+def greedy_head(learner, i: int, d: int) -> tuple[nn.Module, str]:
+    """Learner i's decision network on features (B, d) -> (B, 4) scores, and what the scores are."""
+    from hero_sumo.learn.algos.coma import COMA
+    from hero_sumo.learn.algos.hero import Hero
+    from hero_sumo.learn.algos.idqn import IDQN
+    from hero_sumo.learn.algos.maac import MAAC
+    from hero_sumo.learn.algos.maddpg import MADDPG
+    from hero_sumo.learn.algos.mappo import MAPPO
+
+    if isinstance(learner, Hero):
+        c, m = learner.cfg, learner.m
+        od, h = m * N_OPTIONS, c.hidden
+        opp = _plain(learner.opp, i, [d, h, h, od]) if learner.opp is not None else None
+        actor = _plain(learner.actor, i, [d + od, h, h, N_OPTIONS])
+        return _HeroActor(opp, actor, m, learner.uses_model[0]), "probabilities"
+    if isinstance(learner, IDQN):
+        return _plain(learner.q, i, [d, learner.cfg.hidden, learner.cfg.hidden, N_OPTIONS]), "q_values"
+    if isinstance(learner, MADDPG):
+        return _Softmax(_plain(learner.actors, i, [d, learner.cfg.hidden, learner.cfg.hidden, N_OPTIONS])), "probabilities"
+    if isinstance(learner, MAAC):
+        return _Softmax(_plain(learner.policies, i, [d, learner.cfg.hidden, learner.cfg.hidden, N_OPTIONS])), "probabilities"
+    if isinstance(learner, MAPPO | COMA):
+        ids = torch.nn.functional.one_hot(torch.tensor([i]), learner.n).float()
+        return _Softmax(learner.actor.eval(), ids), "probabilities"
+    raise TypeError(f"no export for {type(learner).__name__}")
+
+
+class HighLevel(nn.Module):
+    def __init__(self, featurizer: Featurizer, head: nn.Module):
+        super().__init__()
+        self.featurizer, self.head = featurizer, head
+
+    def forward(self, lidar, speed, lane):
+        return self.head(self.featurizer(lidar, speed, lane))
+
+
+class SkillsGraph(nn.Module):
+    """RGB (B, S, S, 3) uint8 -> OpenCV's grayscale -> the encoder -> tanh of the actor's mean."""
+
+    def __init__(self, agent):
+        super().__init__()
+        self.encoder, self.actor = agent.encoder.eval(), agent.actor.eval()
+        self.register_buffer("gray", torch.tensor(RGB_TO_GRAY))
+
+    def forward(self, image, extras):
+        rgb = image.to(torch.float32)
+        gray = torch.floor(((rgb * self.gray).sum(-1) + 8192.0) / 16384.0)  # exact in float32, as OpenCV's uint8 result
+        mean, _ = self.actor(self.encoder(gray[:, None]), extras)  # the encoder scales 0..255 to [-0.5, 0.5]
+        return torch.tanh(mean)
+
+
+def _onnx(module: nn.Module, args: tuple, path: Path, inputs: list[str], outputs: list[str]) -> None:
+    """torch.export-based ONNX export (opset 18), the batch dimension dynamic; written atomically."""
+    from torch.export import Dim
+
+    tmp = path.with_name(f".{path.name}.tmp")
+    batch = Dim("batch", min=1, max=4096)
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="# The axis name")  # one batch size for all inputs, as meant
+        program = torch.onnx.export(module, args, input_names=inputs, output_names=outputs, dynamo=True, verbose=False,
+                                    dynamic_shapes=tuple({0: batch} for _ in args), optimize=True)
+    program.save(str(tmp))
+    os.replace(tmp, path)
+
+
+def export_run(run_dir, out, checkpoint: str = "best") -> dict:
+    """Write the run's high-level actors, its skills and controller.json into ``out``."""
+    from hero_sumo.envs import make_config as env_config
+    from hero_sumo.learn.checkpoints import safe_load
+    from hero_sumo.learn.features import obs_dim_of
+    from hero_sumo.learn.run.config import config_from_json
+    from hero_sumo.learn.run.rollout import make_learner
+    from hero_sumo.learn.run.trainer import run_skills, trained_agents
+    from hero_sumo.learn.skills import EXTRAS, MAX_LANES, load_skills
+    from hero_sumo.sim.scenario import load_scenario
+
+    run_dir, out = Path(run_dir), Path(out)
+    if not (run_dir / "config.json").exists():
+        raise FileNotFoundError(f"{run_dir}: not a run directory (no config.json)")
+    ckpt = run_dir / "checkpoints" / f"{checkpoint}.pt"
+    if not ckpt.exists():
+        raise FileNotFoundError(f"{ckpt}: no such checkpoint (train the run first, or pick --checkpoint last)")
+    cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
+    ecfg = env_config(**cfg.env)
+    if ecfg.observe_others:
+        raise ValueError(f"{run_dir}: trained with observe_others (the others' options as input): a robot has no such "
+                         "sensor; export a run on the paper's s_h")
+    scenario = load_scenario(cfg.scenario)
+    agents = trained_agents(cfg)
+    n_lanes = max(len(v) for v in scenario.geometry.edges.values() if not v[0].internal)
+    space = _option_space(ecfg.lidar_rays, n_lanes)
+
+    class _Probe:  # what make_learner reads from an env
+        possible_agents = agents
+
+        @staticmethod
+        def observation_space(_):
+            return space
+
+    learner = make_learner(cfg, _Probe)
+    learner.load_state_dict(safe_load(ckpt)["learner"])
+    sectors = getattr(learner.cfg, "lidar_sectors", 0)
+    d = obs_dim_of(space, sectors)
+    out.mkdir(parents=True, exist_ok=True)
+    files, scores = {}, None
+    rays = ecfg.lidar_rays
+    example = (torch.zeros(1, rays), torch.zeros(1, 1), torch.zeros(1, n_lanes))
+    for i, agent in enumerate(agents):
+        head, scores = greedy_head(learner, i, d)
+        name = f"{agent}.high_level.onnx"
+        _onnx(HighLevel(Featurizer(rays, sectors), head).eval(), example, out / name, ["lidar", "speed", "lane"], ["scores"])
+        files[agent] = name
+    skills = load_skills(run_skills(run_dir, cfg))
+    size = skills.cfg.image_size
+    _onnx(SkillsGraph(skills).eval(), (torch.zeros(1, size, size, 3, dtype=torch.uint8), torch.zeros(1, EXTRAS)),
+          out / "skills.onnx", ["image", "extras"], ["action"])
+    oc = OptionConfig()
+    spec = {
+        "format": FORMAT, "run": str(run_dir), "algo": cfg.algo, "checkpoint": ckpt.name, "scenario": str(cfg.scenario),
+        "control_period_s": scenario.step_length, "learners": agents, "high_level": files, "skills": "skills.onnx",
+        "inputs": {
+            "lidar": {"shape": [rays], "dtype": "float32", "units": f"range / {ecfg.lidar_range} m, 1 = nothing within range",
+                      "rays": f"ray k points at yaw + 2 pi k / {rays}, counter-clockwise, from the robot's centre"},
+            "speed": {"shape": [1], "dtype": "float32", "units": "m/s forward, clipped to [-1, 1]"},
+            "lane": {"shape": [n_lanes], "dtype": "float32", "units": "one-hot of the lane index, 0 the rightmost"},
+            "image": {"shape": [size, size, 3], "dtype": "uint8",
+                      "units": "the first-person RGB camera (mount 0.10 m ahead, 0.10 m up, pitched 25 deg down, "
+                               f"80 deg vertical field of view), resized to {size}x{size}; made gray inside the graph"},
+            "extras": {"shape": [EXTRAS], "dtype": "float32",
+                       "layout": ["speed x 5 (m/s)", f"lane one-hot padded to {MAX_LANES}", f"option one-hot ({N_OPTIONS})",
+                                  "lane change direction (+1 left, -1 right, 0)"]},
+        },
+        "outputs": {"scores": f"{scores} over the options; the greedy option is the argmax",
+                    "action": "normalised (a_v, a_w) in [-1, 1]: v = lo + (a_v + 1) / 2 (hi - lo) within the option's "
+                              "bounds, the same for w (mirrored for a lane change to the right)"},
+        "options": {name: {"index": k, "v": list(BOUNDS[k].v), "omega": list(BOUNDS[k].omega)}
+                    for k, name in enumerate(OPTION_NAMES)},
+        "termination": {"duration_steps": oc.duration_steps, "lane_change_max_steps": oc.lane_change_max_steps,
+                        "arrive_offset_m": oc.arrive_offset, "arrive_heading_rad": oc.arrive_heading,
+                        "keep_lane": "holds the speed it starts with, clipped to its v bounds"},
+    }
+    (out / "controller.json").write_text(json.dumps(spec, indent=2))
+    return spec
+
+
+def _option_space(rays: int, n_lanes: int):
+    from gymnasium import spaces
+
+    return spaces.Dict({"lidar": spaces.Box(0.0, 1.0, (rays,), np.float32), "speed": spaces.Box(-1.0, 1.0, (1,), np.float32),
+                        "lane": spaces.Box(0.0, 1.0, (n_lanes,), np.float32)})

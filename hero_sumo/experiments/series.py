@@ -1,0 +1,188 @@
+"""A series: the sets of skills, then every (method, seed) run as ``python -m hero_sumo.train``
+subprocesses, ``parallel`` at a time, skipping what is complete (stop and restart at will); the
+rule policy's reference rows; evaluations on scenarios the runs were not trained on."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from hero_sumo.analysis.report import atomic_text
+from hero_sumo.analysis.runs import skills_set, tuning_family, values_off
+
+REPORT_SEED0 = 0  # reporting seeds: 0, 1, ...; tuning seeds start far away and are never reported
+
+
+def skills_file(root: Path, k: int) -> Path:
+    """Set k of the skills under ``root`` (a comparison's OUT/skills, or another's with --skills-dir)."""
+    return root / f"set-{k}" / "skills.pt"
+
+
+def ensure_skills(scenario: str, out: Path, skill_sets: int, parallel: int = 2, eval_episodes: int = 100,
+                  extra: list[str] | None = None, root: Path | None = None, train_arg_env: list[str] | None = None) -> Path:
+    """The sets of skills under ``root`` (default OUT/skills): the missing ones are trained (set k:
+    ``train --skills-only --seed k``, stage 1 exactly as a full run does it) unless ``root`` is
+    another comparison's; then the rule policy is evaluated with each on ``scenario``
+    (OUT/skills/rule-K.json)."""
+    from hero_sumo.learn.run.config import make_config
+
+    own = root is None
+    root = out / "skills" if own else root
+    if own:
+        jobs = [([scenario, "--seed", str(k), "--skills-only", *(extra or [])], skills_file(root, k).parent) for k in range(skill_sets)]
+        _run_jobs(jobs, parallel, done=lambda d: (d / "skills_eval.json").exists() and (d / "skills.pt").exists())
+    missing = [str(skills_file(root, k)) for k in range(skill_sets) if not skills_file(root, k).exists()]
+    if missing:
+        raise FileNotFoundError(f"skills not found: {', '.join(missing)}")
+    cfg = make_config(scenario)
+    cfg.env = {**cfg.env, **_env_options(extra)}  # the runs' env: the rule row is measured on the same
+    (out / "skills").mkdir(parents=True, exist_ok=True)
+    for k in range(skill_sets):
+        rule = out / "skills" / f"rule-{k}.json"
+        if not rule.exists() and eval_episodes:
+            _rule_row(rule, scenario, skills_file(root, k), cfg, eval_episodes, skills=str(skills_file(root, k)))
+    return root
+
+
+def _rule_row(path: Path, scenario: str, skills_path: Path, cfg, episodes: int, **fields) -> None:
+    """The rule policy on the skills of ``skills_path`` in ``scenario`` (the runs' env ``cfg.env``), ``episodes`` of the
+    evaluation seeds, written to ``path`` with ``fields``."""
+    from hero_sumo.envs.policies import run_episodes
+    from hero_sumo.learn.run.config import EVAL_SEED0
+    from hero_sumo.learn.run.rollout import option_env
+    from hero_sumo.learn.skills import load_skills
+    from hero_sumo.task.controllers import RulePolicy
+
+    env = option_env(scenario, load_skills(skills_path), cfg, seed=EVAL_SEED0)
+    try:
+        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
+    finally:
+        env.close()
+    path.parent.mkdir(parents=True, exist_ok=True)  # OUT/skills may not exist where the skills are another comparison's
+    atomic_text(path, json.dumps({"algo": "rule", **fields, **metrics}, indent=2))
+
+
+def _env_options(extra: list[str] | None) -> dict:
+    from hero_sumo.envs.config import parse_assignments
+
+    return parse_assignments([a.split("=", 1)[1] for a in (extra or []) if a.startswith("--env=")], "env")
+
+
+def _complete(run_dir: Path) -> bool:
+    return (run_dir / "eval.json").exists()
+
+
+class SeriesMismatch(ValueError):
+    """A complete run in --out that the series would skip although it was trained otherwise."""
+
+
+def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete) -> None:
+    """Run ``python -m hero_sumo.train ARGS --run-dir DIR`` for every job not yet ``done``,
+    ``parallel`` at a time; an interrupted run resumes from its checkpoint. Whether a job is done,
+    and whether it resumes, is decided when its turn comes, not when the list is made: a run that
+    another series completed meanwhile is skipped, and a run directory removed meanwhile starts
+    afresh rather than failing with nothing to resume."""
+
+    def commands():
+        for args, run_dir in jobs:
+            if done(run_dir):
+                continue
+            resume = ["--resume"] if (run_dir / "config.json").exists() else []
+            yield ["hero_sumo.train", *args, "--run-dir", str(run_dir), "--no-progress", *resume], run_dir.parent / f".{run_dir.name}.log"
+
+    _run_commands(commands(), parallel)
+
+
+def _run_commands(cmds, parallel: int) -> None:
+    """``python -m ARGS`` for each (ARGS, LOG) of the iterable, ``parallel`` at a time, the output
+    to LOG; the next item is drawn only when a slot is free, and a failure is reported when it
+    happens."""
+    running: list[tuple[subprocess.Popen, Path]] = []
+
+    def reap() -> int:
+        for p, log_path in list(running):
+            if p.poll() is not None:
+                running.remove((p, log_path))
+                if p.returncode != 0:
+                    print(f"failed (exit {p.returncode}): see {log_path}", flush=True)
+        return len(running)
+
+    items = iter(cmds)
+    while True:
+        while reap() >= parallel:
+            time.sleep(2.0)
+        item = next(items, None)
+        if item is None:
+            break
+        args, log_path = item
+        print("start:", " ".join(args), flush=True)
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(log_path, "a") as log:
+            running.append((subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT), log_path))
+    while reap():
+        time.sleep(2.0)
+
+
+def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, parallel: int, episodes: int,
+                       skill_sets: int, skills_root: Path, extra: list[str] | None = None) -> None:
+    """Every run's best checkpoint on each of ``scenarios`` (RUN/eval_<stem>.json, learners matched
+    by role), and the rule policy there with each set of skills (OUT/skills/rule-K_<stem>.json)."""
+    from hero_sumo.learn.run.config import make_config
+
+    cmds = [(["hero_sumo.evaluate", str(d), "--scenario", sc, "--episodes", str(episodes)], d.parent / f".{d.name}.eval.log")
+            for sc in scenarios for d in run_dirs if not (d / f"eval_{Path(sc).stem}.json").exists()]
+    _run_commands(cmds, parallel)
+    for sc in scenarios:
+        cfg = make_config(sc)
+        cfg.env = {**cfg.env, **_env_options(extra)}
+        for k in range(skill_sets):
+            rule = out / "skills" / f"rule-{k}_{Path(sc).stem}.json"
+            if not rule.exists() and (skills := skills_file(skills_root, k)).exists():
+                _rule_row(rule, sc, skills, cfg, episodes, skills=str(skills), skill_set=k, evaluated_on=Path(sc).stem,
+                          shuffle_starts=bool(cfg.env.get("shuffle_starts", False)))
+
+
+def chosen_values(path: Path, algo: str) -> dict:
+    """The learner values ``--tune`` chose (``path``: a tuning.json) for the method's family, else {}."""
+    if not path.exists():
+        return {}
+    return json.loads(path.read_text())["chosen"].get(tuning_family(algo), {})
+
+
+def _assign(values: dict) -> list[str]:
+    return [x for k, v in values.items() for x in ("--learner", f"{k}={json.dumps(v)}")]
+
+
+def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: int, episodes: int | None,
+              skill_sets: int = 3, extra: list[str] | None = None, eval_episodes: int = 100, skills_dir: Path | None = None,
+              tuning: Path | None = None) -> list[Path]:
+    """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced."""
+    tuning = tuning or out / "tuning.json"
+    chosen = {algo: chosen_values(tuning, algo) for algo in algos}
+    stale = []  # checked before anything is trained: skipping these would mix skills or learner values silently
+    for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds):
+        for algo in algos:
+            if not _complete(d := out / f"{algo}-s{seed}"):
+                continue
+            if (used := skills_set(d)) != (want := skills_file(Path(), seed % skill_sets).parent.name):
+                stale.append(f"{d} (trained on {used or 'skills of its own stage 1'}, the series gives seed {seed} {want})")
+            if off := values_off(d, chosen[algo]):
+                stale.append(f"{d} (trained with {', '.join(off)} of {tuning})")
+    if stale:
+        raise SeriesMismatch(f"complete runs trained otherwise than this series trains them: {'; '.join(stale)}. "
+                             f"Move those runs out of {out}, or keep the --skill-sets and --tuning they were trained with")
+    out.mkdir(parents=True, exist_ok=True)
+    root = ensure_skills(scenario, out, skill_sets, parallel, eval_episodes, extra, root=skills_dir)
+    jobs = []
+    for seed in range(REPORT_SEED0, REPORT_SEED0 + seeds):
+        for algo in algos:
+            args = [scenario, "--algo", algo, "--seed", str(seed), "--skills", str(skills_file(root, seed % skill_sets)),
+                    "--eval-episodes", str(eval_episodes), *_assign(chosen[algo]), *(extra or [])]
+            if episodes is not None:
+                args += ["--episodes", str(episodes)]
+            jobs.append((args, out / f"{algo}-s{seed}"))
+    _run_jobs(jobs, parallel)
+    return [d for _, d in jobs if (d / "eval.json").exists()]

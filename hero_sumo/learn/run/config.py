@@ -1,0 +1,131 @@
+"""A training run's configuration: the presets and the fixed seed ranges (the algorithms are
+``hero_sumo.learn.algos.ALGOS``).
+
+Everything that decides a run is in :class:`TrainConfig` and is written to the run's
+``config.json``; ``config_from_json`` reads it back for ``--resume`` and for evaluation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hero_sumo.learn.algos import ALGOS
+from hero_sumo.learn.skills import SACConfig
+
+VAL_SEED0 = 50_000  # validation episodes (checkpoint selection)
+EVAL_SEED0 = 100_000  # evaluation episodes (eval.json): never used for training or selection
+SKILL_VAL_SEED0 = 20_000
+
+
+@dataclass
+class TrainConfig:
+    scenario: str
+    mix: list[str] = field(default_factory=list)  # more scenarios (as many learners): each episode draws one
+    algo: str = "hero"
+    preset: str = "default"
+    seed: int = 0
+    episodes: int = 600  # stage-2 episodes
+    skills_scenario: str | None = None  # None: skills.sumocfg beside the scenario, else the scenario
+    skills_file: str | None = None  # given: stage 1 is skipped
+    eval_episodes: int = 100
+    eval_last: bool = True  # also evaluate the last checkpoint (eval_last.json)
+    val_every: int = 50
+    val_episodes: int = 20
+    checkpoint_every: int = 25
+    warm_start_episodes: int = 0  # episodes of the rule policy that warm-start stage 2 (0: from scratch)
+    warm_start_updates: int = 500  # cross-entropy updates of the actors on them
+    # rollout worker processes for stage 2, stepping while the learner updates (0: everything in
+    # this process, one step then one update); with workers, validation runs in a process of its own
+    workers: int = 1
+    ray: str | None = None  # run the workers as Ray actors: "auto", an address, or "local"
+    worker_timeout: float = 300.0  # s without a word from a worker: it is restarted, its episode counted as failed
+    # SMDP discount: "option_duration" (γ per option duration, by elapsed control steps, the same for
+    # every learner) or "decision" (γ per option-level step of the joint process, as results before 0.2)
+    discount_unit: str = "option_duration"
+    env: dict = field(default_factory=lambda: {"camera_size": 32})  # the skills' input size: 4x cheaper renders
+    # EnvConfig overrides of stage 1's training env only, e.g. domain randomisation; the skills'
+    # validation and evaluation (skills_eval.json) stay on the nominal env so sets compare
+    skills_env: dict = field(default_factory=dict)
+    sac: SACConfig = field(default_factory=SACConfig)
+    learner: dict = field(default_factory=dict)  # overrides of the algorithm's config dataclass
+
+
+PRESETS = {
+    # a few minutes end to end, for tests
+    "smoke": dict(episodes=4, eval_episodes=3, val_every=2, val_episodes=2, checkpoint_every=2, warm_start_episodes=1,
+                  warm_start_updates=20,
+                  sac=dict(demo_steps=300, bc_updates=60, sac_steps=100, eval_episodes=2, episode_time=8.0),
+                  learner=dict(learning_starts=8, batch_size=32, batch_episodes=1)),
+    # both stages within minutes on 2 cores (the README gives the measured times)
+    "default": dict(),
+    # the paper's budget (Table I: 14,000 episodes)
+    "paper": dict(episodes=14_000, val_every=500, checkpoint_every=250, sac=dict(sac_steps=30_000)),
+}
+
+
+def make_config(scenario: str, preset: str = "default", **overrides) -> TrainConfig:
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
+    p = {**PRESETS[preset]}
+    sac = SACConfig(**{**p.pop("sac", {}), **overrides.pop("sac", {})})
+    learner = {**p.pop("learner", {}), **overrides.pop("learner", {})}
+    return TrainConfig(scenario=scenario, preset=preset, sac=sac, learner=learner, **{**p, **overrides})
+
+
+def learner_config(cfg: TrainConfig):
+    """The algorithm's config dataclass with the run's overrides (keys it does not have are ignored:
+    presets are shared by all algorithms)."""
+    _, cfg_cls, fixed = ALGOS[cfg.algo]
+    names = {f.name for f in dataclasses.fields(cfg_cls)}
+    return cfg_cls(**{k: v for k, v in {**fixed, **cfg.learner}.items() if k in names})
+
+
+def config_to_json(cfg: TrainConfig) -> dict:
+    d = dataclasses.asdict(cfg)
+    d["learner_resolved"] = dataclasses.asdict(learner_config(cfg))
+    d["env_resolved"] = env_resolved(cfg)
+    return d
+
+
+def env_resolved(cfg: TrainConfig) -> dict:
+    """Every option of the stage-2 env (EnvConfig with the run's overrides), for the record."""
+    from hero_sumo.envs import make_config as make_env_config
+
+    return dataclasses.asdict(make_env_config(**cfg.env))
+
+
+def config_from_json(d: dict) -> TrainConfig:
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    d = {k: v for k, v in d.items() if k in names}
+    d["sac"] = SACConfig(**d["sac"])
+    return TrainConfig(**d)
+
+
+def skills_scenario_for(cfg: TrainConfig) -> str:
+    """Stage 1's scenario: ``skills_scenario`` when given; else ``skills_<stem>.sumocfg`` beside the
+    scenario; else ``skills.sumocfg`` beside it when that one is on the same network (skills learned
+    on another road, e.g. two lanes for a three-lane task, cannot drive this one); else the
+    scenario itself."""
+    from hero_sumo.sim.scenario import Scenario
+
+    if cfg.skills_scenario:
+        return cfg.skills_scenario
+    here = Path(Scenario.load(cfg.scenario).path)
+    own = here.with_name(f"skills_{here.stem}.sumocfg")
+    if own.exists():
+        return str(own)
+    beside = here.with_name("skills.sumocfg")
+    if beside.exists() and beside != here and Scenario.load(beside).net_file == Scenario.load(here).net_file:
+        return str(beside)
+    return str(here)
+
+
+def episode_seed(run_seed: int, episode: int, stream: int = 0) -> int:
+    """The environment seed of a run's stage-2 episode: a function of the episode's number alone,
+    so the serial loop, any number of workers and a resumed run all play the same episodes
+    (``stream`` 1: the warm start's teacher episodes)."""
+    return int(np.random.SeedSequence([int(run_seed), int(stream), int(episode)]).generate_state(1)[0] % (2**31 - 1))

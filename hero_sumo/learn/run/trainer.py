@@ -1,0 +1,359 @@
+"""The two-stage loop (paper §III, Fig. 2): skills first (SAC, single-robot scenario), then the
+high level on the frozen skills. Run directories, checkpoints, resume, evaluation.
+
+A run directory holds:
+  config.json          the whole configuration
+  metrics.csv          one row per episode of each stage (stage, episode, reward, collision, ..., losses)
+  validation.csv       one row per greedy validation of stage 2 (checkpoint selection)
+  skills_selection.json  stage 1's choice between the cloned and the final skills, with their scores
+  tb/                  TensorBoard events
+  skills.pt            the stage-1 skills (small)
+  checkpoints/         last.pt and best.pt (small: networks and counters), resume.pt (+ replay buffers)
+  eval.json            greedy evaluation of best.pt on fixed evaluation seeds (written last: the run is complete)
+  eval_last.json       the same for last.pt
+  curves.png           learning curves
+
+Stage 2 runs its episodes in ``cfg.workers`` rollout processes that step while the learner updates
+(workers.RolloutCollector), or with ``workers=0`` all in this process; episode e's environment
+seed is ``episode_seed(cfg.seed, e)`` either way.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+import torch
+
+from hero_sumo.learn.algos import ALGOS
+from hero_sumo.learn.checkpoints import NonFiniteLoss, atomic_save, check_finite, safe_load
+from hero_sumo.learn.run.config import (
+    EVAL_SEED0,
+    PRESETS,
+    SKILL_VAL_SEED0,
+    VAL_SEED0,
+    TrainConfig,
+    config_from_json,
+    config_to_json,
+    episode_seed,
+    make_config,
+    skills_scenario_for,
+)
+from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
+from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows
+from hero_sumo.learn.run.threads import one_thread
+from hero_sumo.learn.run.workers import (
+    InlineValidation,
+    RayCollector,
+    RolloutCollector,
+    ValidationWorker,
+    snapshot,
+)
+from hero_sumo.learn.skills import evaluate_skills, load_skills, save_skills, train_skills
+
+
+def _score(val: dict) -> float:
+    """Checkpoint selection: success, minus collisions, the reward breaking ties."""
+    return val["success_rate"] - val["collision_rate"] + 1e-3 * val["mean_episode_reward"]
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=2))
+    os.replace(tmp, path)
+
+
+def _prepare(cfg: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
+    """The run's config: the saved one when resuming (a new ``episodes`` extends it), else ``cfg``,
+    written to config.json."""
+    if resume:
+        if not (run_dir / "config.json").exists():
+            raise FileNotFoundError(f"{run_dir}: nothing to resume (no config.json); start the run without --resume")
+        saved = config_from_json(json.loads((run_dir / "config.json").read_text()))
+        saved.episodes = cfg.episodes
+        return saved
+    if (run_dir / "metrics.csv").exists():
+        raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --run-dir")
+    _write_json(run_dir / "config.json", config_to_json(cfg))
+    return cfg
+
+
+def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0: float) -> None:
+    from tqdm import tqdm
+
+    sc = skills_scenario_for(cfg)
+    bar = tqdm(total=cfg.sac.demo_steps + cfg.sac.sac_steps, desc="stage 1 skills", unit="step", disable=not progress,
+               dynamic_ncols=True)
+
+    def validate(agent):
+        r = evaluate_skills(sc, agent, episodes=max(2, cfg.sac.eval_episodes // 5), seed=SKILL_VAL_SEED0)
+        return r["lane_change_success_rate"] - r["lane_keep_mean_abs_deviation"] / (r["lane_width"] / 4)
+
+    def log_skill(row):
+        if row.get("phase") == "select":  # the choice between the cloned and the final skills
+            _write_json(run_dir / "skills_selection.json", {k: v for k, v in row.items() if k not in ("stage", "phase")})
+            return
+        log.row({**row, "time_s": time.perf_counter() - t0})
+        bar.set_postfix(dev=f"{row.get('mean_abs_deviation', 0):.3f}", lc=row.get("lane_change_success", 0))
+
+    agent = train_skills(sc, cfg.sac, seed=cfg.seed, log=log_skill, progress=bar.update, validate=validate,
+                         env_kw=cfg.skills_env)
+    bar.close()
+    skill_eval = evaluate_skills(sc, agent, episodes=cfg.sac.eval_episodes)
+    save_skills(agent, run_dir / "skills.pt", {"eval": skill_eval, "scenario": sc})
+    _write_json(run_dir / "skills_eval.json", skill_eval)
+
+
+def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True,
+          skills_only: bool = False) -> dict:
+    """Both stages (or stage 2 with ``cfg.skills_file``, or stage 1 alone with ``skills_only``);
+    returns the evaluation metrics (of the skills with ``skills_only``)."""
+    from tqdm import tqdm
+
+    one_thread()
+    run_dir = Path(run_dir)
+    ckpt_dir = run_dir / "checkpoints"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cfg = _prepare(cfg, run_dir, resume)
+    torch.manual_seed(cfg.seed)
+
+    resume_state = safe_load(ckpt_dir / "resume.pt") if resume and (ckpt_dir / "resume.pt").exists() else None
+    skills_path = run_dir / "skills.pt"
+    if cfg.skills_file and not skills_path.exists():  # a run directory carries the skills it used
+        shutil.copyfile(cfg.skills_file, skills_path.with_suffix(".pt.tmp"))
+        os.replace(skills_path.with_suffix(".pt.tmp"), skills_path)
+    done = resume_state["episode"] if resume_state else 0
+    validated = set(resume_state.get("validated", [])) if resume_state else set()
+    keep_stage = {"skills": 10**9 if skills_path.exists() else 0, "option": done, "warm_start": 10**9 if done else 0}
+    truncate_rows(run_dir / "metrics.csv", lambda r: r["stage"] in keep_stage and int(r["episode"]) <= keep_stage[r["stage"]])
+    truncate_rows(run_dir / "validation.csv", lambda r: (r["stage"] == "warm_start" and done > 0)
+                  or (r["stage"] == "option" and int(r["episode"]) in validated))
+    log = RunLog(run_dir)
+    t0 = time.perf_counter()
+    timings = {}
+    env = collector = validator = None
+    try:
+        # ---- stage 1: skills -------------------------------------------------------------------
+        if not skills_path.exists():
+            _stage_one(cfg, run_dir, log, progress, t0)
+            timings["stage1_s"] = time.perf_counter() - t0
+        if skills_only:
+            result = {"skills": str(skills_path), **json.loads((run_dir / "skills_eval.json").read_text()), "timings": timings}
+            _write_json(run_dir / "skills_eval.json", result)
+            return result
+        skills_agent = load_skills(skills_path)
+
+        # ---- stage 2: the high level -----------------------------------------------------------
+        t1 = time.perf_counter()
+        env = option_env(None, skills_agent, cfg, seed=cfg.seed)
+        learner = make_learner(cfg, env)
+        best, in_flight, pending_val = -math.inf, None, []
+        if resume_state is not None:
+            learner.load_state_dict(resume_state["learner"])
+            best = resume_state["best"]
+            torch.set_rng_state(resume_state["torch_rng"])
+            in_flight = resume_state.get("in_flight")
+            pending_val = resume_state.get("pending_val", [])
+        if cfg.workers > 0 or cfg.ray:
+            validator = ValidationWorker(cfg, skills_path)
+        else:
+            validator = InlineValidation(option_env(None, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process"),
+                                         learner, cfg)
+
+        def take_validations(results):
+            nonlocal best
+            for ep, val, weights in results:
+                score = _score(val)
+                if score > best:
+                    best = score
+                    atomic_save(_checkpoint(cfg, safe_load(io.BytesIO(weights)), ep, best), ckpt_dir / "best.pt")
+                validated.add(ep)
+                log.val_row({"stage": "option", "episode": ep, "val_success": val["success_rate"],
+                             "val_collision": val["collision_rate"], "val_off_road": val["off_road_rate"],
+                             "val_reward": val["mean_episode_reward"], "score": score, "best": best,
+                             "time_s": time.perf_counter() - t0})
+
+        for ep, weights in pending_val:
+            validator.submit(ep, weights)
+        if done == 0 and cfg.warm_start_episodes:
+            best = _warm_start(cfg, env, learner, skills_agent, log, ckpt_dir, t0)
+        if cfg.workers > 0 or cfg.ray:
+            n = max(cfg.workers, 1)
+            collector = (RayCollector(cfg, skills_path, n, address=None if cfg.ray == "local" else cfg.ray) if cfg.ray
+                         else RolloutCollector(cfg, skills_path, n))
+            collector.start(learner, done + 1, in_flight)
+        bar = tqdm(total=cfg.episodes, initial=done, desc=f"stage 2 {cfg.algo}", unit="ep", disable=not progress,
+                   dynamic_ncols=True)
+        recent: list[dict] = []
+        for ep in range(done + 1, cfg.episodes + 1):
+            if collector is not None:
+                episode, losses = collector.next_episode(learner, ep)
+            else:
+                episode, losses = run_episode(env, learner, episode_seed(cfg.seed, ep), explore=True, train=True)
+            check_finite(losses, f"{cfg.algo} update (episode {ep})")
+            log.row({"stage": "option", "episode": ep, **episode, **losses, "time_s": time.perf_counter() - t0})
+            recent = (recent + [episode])[-20:]
+            if ep % cfg.val_every == 0 or ep == cfg.episodes:
+                validator.submit(ep, snapshot(learner))
+            take_validations(validator.poll())
+            bar.update(1)
+            bar.set_postfix(succ=f"{sum(e['success'] for e in recent) / len(recent):.2f}",
+                            coll=f"{sum(e['collision'] for e in recent) / len(recent):.2f}")
+            if ep % cfg.checkpoint_every == 0 or ep == cfg.episodes:
+                state = learner.state_dict(with_buffers=False)
+                atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "last.pt")
+                atomic_save({"learner": learner.state_dict(with_buffers=True), "episode": ep, "best": best,
+                             "torch_rng": torch.get_rng_state(), "validated": sorted(validated),
+                             "in_flight": collector.in_flight() if collector is not None else None,
+                             "pending_val": sorted(validator.pending.items())}, ckpt_dir / "resume.pt")
+        take_validations(validator.drain())
+        bar.close()
+        timings["stage2_s"] = time.perf_counter() - t1
+    finally:
+        for closable in (collector, validator, env):
+            if closable is not None:
+                closable.close()
+        log.close()
+
+    # ---- evaluation -----------------------------------------------------------------------
+    if cfg.eval_episodes == 0:  # a tuning run: its validations are what counts
+        result = {"algo": cfg.algo, "episodes": 0, "timings": timings}
+        _write_json(run_dir / "eval.json", result)
+        return result
+    result, last = evaluate_checkpoints(run_dir, cfg, skills_agent)
+    result["timings"] = timings
+    if last is not None:  # the last checkpoint too: a comparison reports both
+        _write_json(run_dir / "eval_last.json", last)
+    _write_json(run_dir / "eval.json", result)  # last: its presence marks the run complete
+    plot_curves(run_dir)
+    return result
+
+
+def _warm_start(cfg: TrainConfig, env, learner, skills_agent, log: RunLog, ckpt_dir: Path, t0: float) -> float:
+    """Episodes of the rule policy, the actors fitted to its choices, a first validation and best.pt."""
+    from hero_sumo.task.controllers import RulePolicy
+
+    teacher = RulePolicy()
+    for w in range(cfg.warm_start_episodes):
+        episode, _ = run_episode(env, learner, episode_seed(cfg.seed, w, stream=1), explore=False, train=True, teacher=teacher)
+        log.row({"stage": "warm_start", "episode": w + 1, **episode, "time_s": time.perf_counter() - t0})
+    check_finite({"imitation": learner.imitate(cfg.warm_start_updates)}, "warm start")
+    val_env = option_env(None, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process")
+    try:
+        val, _ = evaluate_policy(val_env, learner, range(VAL_SEED0, VAL_SEED0 + cfg.val_episodes))
+    finally:
+        val_env.close()
+    best = _score(val)
+    atomic_save(_checkpoint(cfg, learner.state_dict(with_buffers=False), 0, best), ckpt_dir / "best.pt")
+    log.val_row({"stage": "warm_start", "episode": cfg.warm_start_episodes, "val_success": val["success_rate"],
+                 "val_collision": val["collision_rate"], "val_off_road": val["off_road_rate"],
+                 "val_reward": val["mean_episode_reward"], "score": best, "best": best, "time_s": time.perf_counter() - t0})
+    return best
+
+
+def _checkpoint(cfg: TrainConfig, learner_state: dict, episode: int, best: float) -> dict:
+    return {"algo": cfg.algo, "episode": episode, "best": best, "learner": learner_state}
+
+
+def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = None) -> dict:
+    """The rule policy on the run's learned skills and the same evaluation seeds: the reference row."""
+    from hero_sumo.envs.policies import run_episodes
+    from hero_sumo.task.controllers import RulePolicy
+
+    run_dir = Path(run_dir)
+    cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
+    skills = load_skills(run_skills(run_dir, cfg))
+    env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg))
+    try:
+        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
+    finally:
+        env.close()
+    return {"algo": "rule", "scenario": str(scenario or cfg.scenario), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1],
+            **metrics}
+
+
+def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg: TrainConfig | None = None,
+                 skills_agent=None, checkpoint: str = "best") -> dict:
+    """Greedy evaluation of a run's best (else last) checkpoint on the fixed evaluation seeds."""
+    run_dir = Path(run_dir)
+    cfg = cfg or config_from_json(json.loads((run_dir / "config.json").read_text()))
+    skills_agent = skills_agent or load_skills(run_skills(run_dir, cfg))
+    ckpt = run_dir / "checkpoints" / f"{checkpoint}.pt"
+    if not ckpt.exists():
+        ckpt = run_dir / "checkpoints" / "last.pt"
+    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0, names=trained_agents(cfg))
+    try:
+        learner = make_learner(cfg, env)
+        state = safe_load(ckpt)
+        learner.load_state_dict(state["learner"])
+        metrics, _ = evaluate_policy(env, learner, range(EVAL_SEED0, EVAL_SEED0 + episodes))
+    finally:
+        env.close()
+    return {"algo": cfg.algo, "checkpoint": ckpt.name, "checkpoint_episode": state["episode"],
+            "scenario": str(scenario or cfg.scenario), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1], **metrics}
+
+
+def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple[dict, dict | None]:
+    """``evaluate_run`` of best.pt and, with ``cfg.eval_last``, of last.pt. When both are of the same
+    episode they hold the same weights (the last validation's snapshot and the checkpoint are taken
+    after the same updates), and one evaluation serves both; otherwise last.pt is
+    evaluated in a second process while this one evaluates best.pt, so the evaluation does not leave
+    a core idle. Each evaluation is its own env on the fixed evaluation seeds, wherever it runs."""
+    if not cfg.eval_last:
+        return evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent), None
+    ckpts = run_dir / "checkpoints"
+    best_file = ckpts / "best.pt" if (ckpts / "best.pt").exists() else ckpts / "last.pt"
+    last_state = safe_load(ckpts / "last.pt")
+    if safe_load(best_file)["episode"] == last_state["episode"]:
+        best = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
+        return best, {**best, "checkpoint": "last.pt", "checkpoint_episode": last_state["episode"]}
+    if (os.cpu_count() or 1) < 2:
+        return (evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent),
+                evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent, checkpoint="last"))
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=one_thread) as pool:
+        last = pool.submit(evaluate_run, run_dir, cfg.eval_episodes, None, cfg, None, "last")
+        best = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
+        return best, last.result()
+
+
+def trained_agents(cfg: TrainConfig) -> list[str]:
+    """The agents a run's policy was trained as: its first scenario's learners."""
+    from hero_sumo.sim.scenario import load_scenario
+
+    return list(load_scenario(cfg.scenario).learner_ids)
+
+
+def run_skills(run_dir, cfg: TrainConfig) -> Path:
+    """The skills a run used: its own copy, else the file it was given, else that file found by its
+    trailing path parts under the run directory's ancestors (a committed series read from a clone
+    at another path: results/merge/skills/set-0/skills.pt)."""
+    run_dir = Path(run_dir).resolve()
+    own = run_dir / "skills.pt"
+    if own.exists():
+        return own
+    given = Path(cfg.skills_file) if cfg.skills_file else None
+    if given is None:
+        raise FileNotFoundError(f"{own}: the run has no skills.pt and its config.json names no skills_file")
+    if given.exists():
+        return given
+    parts = given.parts
+    for base in run_dir.parents:
+        for i in range(1, len(parts) - 1):  # at least the file and its folder
+            candidate = base.joinpath(*parts[i:])
+            if candidate.exists():
+                return candidate
+    raise FileNotFoundError(f"{given}: the skills this run used (config.json skills_file) are not here and no "
+                            f"file with its trailing path exists above {run_dir}; copy them to {own}")
+
+
+
+__all__ = ["ALGOS", "EVAL_SEED0", "PRESETS", "NonFiniteLoss", "TrainConfig", "evaluate_rule_policy", "evaluate_run",
+           "make_config", "plot_curves", "run_skills", "train"]

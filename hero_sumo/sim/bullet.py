@@ -1,0 +1,264 @@
+"""PyBullet adapter: the road of any SUMO net, the learner robots, kinematic proxies of SUMO's
+vehicles, physics substeps and ground-truth collision queries. DIRECT mode, no window.
+
+Coordinates here are Bullet's (body centres, yaw CCW from +x, relative to the Frame's origin);
+``frames.Frame`` converts from and to SUMO.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+
+import cv2
+import numpy as np
+
+from hero_sumo._bullet import BulletClient, pybullet, quiet_stdout
+from hero_sumo.sim.frames import Frame
+from hero_sumo.sim.geometry import LaneGeometry
+from hero_sumo.sim.road_image import GRASS, RoadImage, draw_road
+from hero_sumo.sim.sensors import GroundView, SceneParts
+from hero_sumo.vehicle_dynamics import DiffDriveRobot, RobotSpec
+
+PROXY_HEIGHT = 0.08
+MAX_SPEED = 0.5  # m/s: no robot (top wheel speed 0.3 m/s) or proxy moves faster during the substeps
+GRASS_HALF = 500.0  # m: the grass box around the origin
+ROAD_Z = 0.001  # m: the road quad lies just above the grass
+_GEOMS = {pybullet.GEOM_BOX: 0, pybullet.GEOM_CYLINDER: 1, pybullet.GEOM_SPHERE: 2}  # SceneParts.kind
+
+
+class BulletWorld:
+    def __init__(self, geometry: LaneGeometry, physics_hz: float = 60.0, road_ppm: float = 200.0):
+        x0, y0, x1, y1 = geometry.bounds
+        self.frame = Frame((x0 + x1) / 2, (y0 + y1) / 2)
+        self.physics_dt = 1.0 / physics_hz
+        with quiet_stdout():  # pybullet prints its build banner on connect
+            self.client = c = BulletClient(connection_mode=pybullet.DIRECT)
+        self._cid = c._client  # the hot loops call pybullet directly (BulletClient wraps every call)
+        c.setGravity(0, 0, -9.81)
+        c.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt, numSolverIterations=20, deterministicOverlappingPairs=1)
+        self._tmp = tempfile.TemporaryDirectory(prefix="hero_bullet_")
+        self.road: RoadImage = draw_road(geometry, ppm=road_ppm)
+        self._build_ground()
+        self.robots: dict[str, DiffDriveRobot] = {}
+        self.proxies: dict[str, int] = {}
+        self._proxy_shapes: dict[tuple, tuple[int, int]] = {}
+        self._touched: dict[str, set[int]] = {}
+        self.contact_margin = 0.002  # metres: closer than this counts as touching
+        # body -> (links, each part's link, kinds, dims, local positions, rotations, rgba) of what the
+        # cameras see; its static columns laid out once per set of bodies
+        self._visuals: dict[int, tuple] = {}
+        self._layout: tuple | None = None
+        self._layout_id = 0
+        self._radius: dict[int, float] = {}  # body -> bounding radius in the ground plane
+        self._proxy_xy: dict[int, tuple[float, float]] = {}  # where each proxy was last put
+
+    # -- the road --------------------------------------------------------------------------
+    def _build_ground(self) -> None:
+        c = self.client
+        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        self._grass_rgba = (*(v / 255 for v in GRASS), 1.0)
+        grass = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[GRASS_HALF, GRASS_HALF, 0.0005], rgbaColor=self._grass_rgba)
+        self.ground = c.createMultiBody(0, plane, grass, basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1])
+        c.changeDynamics(self.ground, -1, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0)
+        # one textured quad covering the net: cheap for TinyRenderer whatever the net's size
+        w, h = self.road.size_m
+        bx0, by0 = self.frame.to_bullet(self.road.x_min, self.road.y_max - h)
+        self.ground_view = GroundView(self.road.image, float(bx0), float(by0), self.road.ppm, ROAD_Z, self._grass_rgba, GRASS_HALF)
+        obj = os.path.join(self._tmp.name, "road.obj")
+        with open(obj, "w") as fh:
+            fh.write(
+                f"v {bx0} {by0} 0\nv {bx0 + w} {by0} 0\nv {bx0 + w} {by0 + h} 0\nv {bx0} {by0 + h} 0\n"
+                "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n"
+            )
+        png = os.path.join(self._tmp.name, "road.png")
+        cv2.imwrite(png, cv2.cvtColor(self.road.image, cv2.COLOR_RGB2BGR))
+        vis = c.createVisualShape(pybullet.GEOM_MESH, fileName=obj, meshScale=[1, 1, 1])
+        self.road_body = c.createMultiBody(0, -1, vis, basePosition=[0, 0, ROAD_Z])
+        c.changeVisualShape(self.road_body, -1, textureUniqueId=c.loadTexture(png), rgbaColor=[1, 1, 1, 1])
+
+    # -- robots ----------------------------------------------------------------------------
+    def add_robot(self, name: str, spec: RobotSpec, color=(0.0, 0.6, 1.0)) -> DiffDriveRobot:
+        robot = DiffDriveRobot(self.client, spec, self._tmp.name, name, color)
+        self.robots[name] = robot
+        self._read_visuals(robot.body)
+        self._radius[robot.body] = self._bounding_radius(robot.body)
+        return robot
+
+    def _bounding_radius(self, body: int) -> float:
+        """A radius around the base's origin that holds every link of the body in the ground plane,
+        whatever its pose (links only turn about their joints), plus 1 cm: Bullet's ray-convex test
+        reports hits a fraction of a millimetre outside the shapes."""
+        c = self.client
+        (x, y, _), _ = c.getBasePositionAndOrientation(body)
+        r = 0.0
+        for link in range(-1, c.getNumJoints(body)):
+            lo, hi = c.getAABB(body, link)
+            r = max(r, *(math.hypot(cx - x, cy - y) for cx in (lo[0], hi[0]) for cy in (lo[1], hi[1])))
+        return r + 0.01
+
+    # -- SUMO's vehicles as kinematic boxes --------------------------------------------------
+    def spawn_proxy(self, vid: str, length: float, width: float, height: float, color) -> None:
+        c = self.client
+        h = min(height, PROXY_HEIGHT) if height > 0 else PROXY_HEIGHT
+        key = (round(length, 4), round(width, 4), round(h, 4), tuple(round(v, 3) for v in color))
+        if key not in self._proxy_shapes:
+            half = [length / 2, width / 2, h / 2]
+            self._proxy_shapes[key] = (
+                c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half),
+                c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[*color, 1]),
+            )
+        col, vis = self._proxy_shapes[key]
+        body = c.createMultiBody(0, col, vis, basePosition=[0, 0, h / 2 + 0.001])
+        self.proxies[vid] = body
+        self._read_visuals(body)
+        self._radius[body] = math.hypot(length, width) / 2 + 0.01
+        self._proxy_xy[body] = (0.0, 0.0)
+
+    def move_proxy(self, vid: str, x: float, y: float, yaw: float) -> None:
+        body = self.proxies[vid]
+        z = pybullet.getBasePositionAndOrientation(body, physicsClientId=self._cid)[0][2]
+        pybullet.resetBasePositionAndOrientation(body, [x, y, z], [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)],
+                                                 physicsClientId=self._cid)
+        self._proxy_xy[body] = (x, y)
+
+    def remove_proxy(self, vid: str) -> None:
+        body = self.proxies.pop(vid, None)
+        if body is not None:
+            self.client.removeBody(body)
+            self._visuals.pop(body, None)
+            self._radius.pop(body, None)
+            self._proxy_xy.pop(body, None)
+            self._layout = None
+
+    def clear_proxies(self) -> None:
+        for vid in list(self.proxies):
+            self.remove_proxy(vid)
+        self._touched = {}
+
+    # -- what the cameras see ------------------------------------------------------------------
+    def _read_visuals(self, body: int) -> None:
+        """Record the body's visual shapes, for the raster camera."""
+        visuals = [(v[1], _GEOMS.get(v[2]), v[3], v[5], v[6], v[7]) for v in self.client.getVisualShapeData(body)]
+        self._visuals[body] = self._table_rows([v for v in visuals if v[1] is not None])
+        self._layout = None
+
+    def _table_rows(self, parts) -> tuple:
+        """(links, each part's link, kinds, dims, local positions, local rotations, rgba) of one body."""
+        def dims(kind, d):
+            return (*d[:3],) if kind == 0 else (d[0], d[1], 0.0) if kind == 1 else (d[0], 0.0, 0.0)
+
+        links = sorted({p[0] for p in parts if p[0] >= 0})
+        local = np.array([self.client.getMatrixFromQuaternion(p[4]) for p in parts]).reshape(-1, 3, 3)
+        return (links, [p[0] for p in parts], np.array([p[1] for p in parts], int),
+                np.array([dims(p[1], p[2]) for p in parts]).reshape(-1, 3), np.array([p[3] for p in parts]).reshape(-1, 3),
+                local, np.array([p[5] for p in parts]).reshape(-1, 4))
+
+    def visual_snapshot(self) -> SceneParts:
+        """Every visual shape of the robots and SUMO's cars, placed where Bullet has it now."""
+        table = self._visuals
+        if self._layout is None:  # the static columns, laid out again when a body comes or goes
+            self._layout_id += 1
+            v = list(table.values())
+            columns = tuple(np.concatenate([t[i] for t in v]) if v else np.zeros((0, *shape)) for i, shape in
+                            ((2, ()), (3, (3,)), (4, (3,)), (5, (3, 3)), (6, (4,))))
+            frame_of, n = [], 0  # each part's link frame, as an index into the frames read below
+            for links, link_of, *_ in v:
+                index = {-1: n, **{ln: n + 1 + k for k, ln in enumerate(links)}}
+                frame_of.extend(index[ln] for ln in link_of)
+                n += 1 + len(links)
+            body = np.array([b for b, t in table.items() for _ in t[1]], int)
+            self._layout = (body, columns, frame_of)
+        body, (kind, dims, lpos, lrot, rgba), frame_of = self._layout
+        frames_p, frames_r = [], []
+        cid = self._cid
+        for b, (links, *_) in table.items():
+            p, q = pybullet.getBasePositionAndOrientation(b, physicsClientId=cid)
+            frames_p.append(p)
+            frames_r.append(pybullet.getMatrixFromQuaternion(q))
+            if links:
+                for st in pybullet.getLinkStates(b, links, physicsClientId=cid):
+                    frames_p.append(st[4])
+                    frames_r.append(pybullet.getMatrixFromQuaternion(st[5]))
+        if not frames_p:
+            return SceneParts(self._layout_id, body, kind, lrot, lpos, dims, rgba)
+        fr = np.array(frames_r).reshape(-1, 3, 3)[frame_of]
+        fp = np.array(frames_p)[frame_of]
+        return SceneParts(self._layout_id, body, kind, fr @ lrot, fp + (fr @ lpos[:, :, None])[..., 0], dims, rgba)
+
+    def obstacle_circles(self) -> np.ndarray:
+        """(M, 3) circles (x, y, radius) enclosing each robot and SUMO car in the ground plane."""
+        return np.array([c[:3] for c in self._circles()], float).reshape(-1, 3)
+
+    def _circles(self) -> list[tuple[float, float, float, int]]:
+        out = []
+        for robot in self.robots.values():
+            (x, y, _), _ = pybullet.getBasePositionAndOrientation(robot.body, physicsClientId=self._cid)
+            out.append((x, y, self._radius[robot.body], robot.body))
+        for body in self.proxies.values():
+            out.append((*self._proxy_xy[body], self._radius[body], body))
+        return out
+
+    # -- time ------------------------------------------------------------------------------
+    def step(self, dt: float) -> int:
+        """Advance ``dt`` seconds in fixed physics substeps; returns the number of substeps.
+
+        Contacts a robot makes during the substeps are remembered for :meth:`contacts`: a robot
+        pressed against a SUMO car's proxy is in contact during physics, even when the proxy is
+        then moved on by the sync. Only pairs that can meet within ``dt`` are asked (bounding
+        circles closer than both can travel at ``MAX_SPEED``): the others cannot touch.
+        """
+        n = max(1, int(round(dt / self.physics_dt)))
+        cid = self._cid
+        self._touched = {name: set() for name in self.robots}
+        pairs = self._pairs_that_can_meet(dt)
+        get_contacts, step = pybullet.getContactPoints, pybullet.stepSimulation
+        margin = self.contact_margin
+        for _ in range(n):
+            step(physicsClientId=cid)
+            for name, a, b in pairs:
+                for pt in get_contacts(bodyA=a, bodyB=b, physicsClientId=cid):
+                    if pt[8] <= margin:
+                        self._touched[name].add(b)
+        return n
+
+    def _pairs_that_can_meet(self, dt: float, slack: float = 0.05) -> list[tuple[str, int, int]]:
+        """(robot name, its body, other body) for every robot and robot/proxy that may touch in dt."""
+        circles = self._circles()
+        travel = 2 * MAX_SPEED * dt + slack
+        out = []
+        for name, (x, y, r, body) in zip(self.robots, circles, strict=False):
+            for ox, oy, orad, other in circles:
+                if other != body and math.hypot(ox - x, oy - y) <= r + orad + travel:
+                    out.append((name, body, other))
+        return out
+
+    # -- ground truth collisions ------------------------------------------------------------
+    def contacts(self) -> dict[str, list[str]]:
+        """For every robot, the robots and SUMO vehicles it touched in the last step or touches
+        now (within ``contact_margin``): physics contacts of the substeps, then closest points at
+        the step's end for the pairs whose bounding circles overlap."""
+        margin = self.contact_margin
+        names = {r.body: n for n, r in self.robots.items()}
+        names.update({b: v for v, b in self.proxies.items()})
+        touched = {name: {b for b in self._touched.get(name, ()) if b in names} for name in self.robots}
+        for name, a, b in self._pairs_that_can_meet(0.0, slack=margin):
+            if b not in touched[name] and pybullet.getClosestPoints(a, b, margin, linkIndexA=-1, physicsClientId=self._cid):
+                touched[name].add(b)
+        return {name: sorted(names[b] for b in bodies) for name, bodies in touched.items()}
+
+    def close(self) -> None:
+        if self.client is not None:
+            try:
+                self.client.disconnect()
+            except Exception:  # noqa: BLE001 - already disconnected
+                pass
+            self.client = None
+        self._tmp.cleanup()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001
+            pass

@@ -1,0 +1,450 @@
+"""Load and validate a SUMO scenario (.sumocfg) before SUMO ever starts.
+
+SUMO's own files are the source of truth: the network gives the lane geometry (read with
+sumolib), the route files give the vehicles. A learner is any vehicle whose vType carries
+``<param key="hero_sumo.role" value="learner"/>``; a vType with ``value="blocker"`` marks the slow
+car whose overtaking defines merge success. Every mistake a user can make in these files raises
+:class:`ScenarioError` naming the file and the fix, so the process stays usable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import subprocess
+import tempfile
+import warnings
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hero_sumo.sim.geometry import Lane, LaneGeometry
+
+ROLE_PARAM = "hero_sumo.role"
+DEFAULT_STEP_LENGTH = 0.2
+MAX_ROBOT_LENGTH = 1.0  # metres; a learner longer than this is almost surely SUMO's 5 m default
+
+# SUMO's defaults for vType attributes we read (passenger class).
+_VTYPE_DEFAULTS = {"length": 5.0, "width": 1.8, "maxSpeed": 55.55, "minGap": 2.5, "height": 1.5}
+
+
+MIN_CENTRE_S = 0.005  # m: a learner's centre is at least this far along its first lane (on the road)
+
+
+class ScenarioWarning(UserWarning):
+    """A scenario SUMO accepts but that may not do what its author meant."""
+
+
+class ScenarioError(ValueError):
+    """A scenario file is missing, malformed or inconsistent. ``path`` names the file."""
+
+    def __init__(self, path: str | os.PathLike, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+    def __reduce__(self):  # picklable across worker pipes
+        return (ScenarioError, (self.path, self.reason))
+
+
+# --------------------------------------------------------------------------------------------
+# SUMO binaries and options
+
+
+def sumo_binary(name: str = "sumo") -> str:
+    """Path of a SUMO tool (sumo, netconvert, ...) from the eclipse-sumo wheel, else from PATH."""
+    try:
+        import sumo  # the eclipse-sumo wheel
+
+        candidate = os.path.join(sumo.SUMO_HOME, "bin", name)
+        if os.path.exists(candidate):
+            return candidate
+    except ImportError:
+        pass
+    home = os.environ.get("SUMO_HOME")
+    if home and os.path.exists(os.path.join(home, "bin", name)):
+        return os.path.join(home, "bin", name)
+    return name
+
+
+@functools.lru_cache(maxsize=1)
+def known_sumo_options() -> frozenset[str]:
+    """Every option name (and synonym) the installed SUMO accepts, read from its own template."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "template.xml")
+        subprocess.run(
+            [sumo_binary("sumo"), "--save-template", out],
+            check=True,
+            capture_output=True,
+            timeout=60,
+        )
+        root = ET.parse(out).getroot()
+    names: set[str] = set()
+    for section in root:
+        for opt in section:
+            names.add(opt.tag)
+            names.update(opt.get("synonymes", "").split())
+    return frozenset(names)
+
+
+# --------------------------------------------------------------------------------------------
+# Vehicles
+
+
+@dataclass(frozen=True)
+class VType:
+    id: str
+    length: float
+    width: float
+    max_speed: float
+    min_gap: float
+    role: str | None
+    color: tuple[float, float, float] | None
+
+
+@dataclass(frozen=True)
+class LearnerSpec:
+    """A learner as declared in the route file; the env randomises its position around this."""
+
+    id: str
+    vtype: VType
+    route_edges: tuple[str, ...]
+    depart_lane: int
+    depart_pos: float
+    source: str  # the route file that declares it
+
+
+@dataclass
+class Scenario:
+    """A validated SUMO scenario: files, step length, lane geometry, learners and blockers."""
+
+    path: Path
+    net_file: Path
+    route_files: list[Path]
+    additional_files: list[Path]
+    step_length: float
+    begin: float
+    geometry: LaneGeometry
+    vtypes: dict[str, VType]
+    learners: list[LearnerSpec]
+    blocker_ids: list[str] = field(default_factory=list)
+
+    @property
+    def learner_ids(self) -> list[str]:
+        return [spec.id for spec in self.learners]
+
+    def sumo_args(self, seed: int, warnings: bool = False) -> list[str]:
+        """Command line for libsumo.start/load; the robot-scale settings of FACTS.md are forced."""
+        return [
+            "-c", str(self.path),
+            "--seed", str(int(seed)),
+            "--step-length", repr(self.step_length),
+            "--time-to-teleport", "-1",
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",
+            "--no-step-log", "true",
+            "--no-warnings", "false" if warnings else "true",
+        ]  # fmt: skip
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Scenario:
+        """A .sumocfg by path, or one of the shipped scenarios by name ("merge", see
+        :func:`shipped_scenarios`)."""
+        return _load(resolve_scenario(path))
+
+
+def scenarios_dir() -> Path:
+    """The example scenarios: in an installed package they ship inside it (hero_sumo/scenarios,
+    with their networks in hero_sumo/networks), in a source checkout they are the repository's."""
+    here = Path(__file__).resolve().parents[1]  # the package: hero_sumo/sim/scenario.py -> hero_sumo
+    for candidate in (here / "scenarios", here.parent / "scenarios"):
+        if candidate.is_dir() and any(candidate.glob("*.sumocfg")):
+            return candidate
+    return here / "scenarios"
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """name -> path of every example scenario (``merge``: the paper's, ...)."""
+    return {p.stem: p for p in sorted(scenarios_dir().glob("*.sumocfg"))}
+
+
+def resolve_scenario(path: str | os.PathLike) -> Path:
+    """A path as given when it exists; else a bare name (``merge`` or ``merge.sumocfg``) of a shipped
+    scenario; else the path (loading it then says it is missing)."""
+    p = Path(path).expanduser()
+    if p.exists() or len(p.parts) != 1:
+        return p
+    name = p.name[: -len(".sumocfg")] if p.name.endswith(".sumocfg") else p.name
+    return shipped_scenarios().get(name, p)
+
+
+def load_scenario(path: str | os.PathLike | Scenario) -> Scenario:
+    """Accept a path or an already loaded Scenario."""
+    return path if isinstance(path, Scenario) else Scenario.load(path)
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing and validation
+
+
+def _parse(path: Path, what: str) -> ET.Element:
+    if not path.exists():
+        hint = "relative paths resolve from the .sumocfg's folder"
+        if what == "SUMO configuration":
+            hint = f"or name a shipped scenario: {', '.join(shipped_scenarios()) or 'none found'}"
+        raise ScenarioError(path, f"{what} not found; check the path ({hint})")
+    if not path.is_file():
+        raise ScenarioError(path, f"{what} is not a file")
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ScenarioError(path, f"malformed XML in {what}: {exc}; fix the file (e.g. open it in netedit)") from None
+    except OSError as exc:
+        raise ScenarioError(path, f"cannot read {what}: {exc.strerror}") from None
+
+
+def _file_list(value: str) -> list[str]:
+    return [v for v in value.replace(",", " ").split() if v]
+
+
+def _load(path: Path) -> Scenario:
+    path = path.expanduser()
+    if path.suffix not in (".sumocfg", ".xml", ".cfg"):
+        hint = ""
+        if not path.exists():
+            hint = f", or name a shipped scenario: {', '.join(shipped_scenarios()) or 'none found'}"
+        raise ScenarioError(path, f"expected a SUMO configuration file (.sumocfg){hint}")
+    root = _parse(path, "SUMO configuration")
+    if root.tag not in ("configuration", "sumoConfiguration"):
+        raise ScenarioError(path, f"root element is <{root.tag}>, expected <configuration> (is this a .sumocfg?)")
+
+    options: dict[str, str] = {}
+    for node in root:
+        items = [node] if "value" in node.attrib else list(node)
+        for opt in items:
+            if "value" not in opt.attrib:
+                raise ScenarioError(path, f"option <{opt.tag}> has no value attribute")
+            options[opt.tag] = opt.get("value", "")
+    known = known_sumo_options()
+    unknown = sorted(k for k in options if k not in known)
+    if unknown:
+        raise ScenarioError(path, f"SUMO does not know the option(s) {', '.join(unknown)}; check the spelling (sumo --help)")
+
+    base = path.parent
+    net_value = options.get("net-file") or options.get("n") or options.get("net")
+    if not net_value:
+        raise ScenarioError(path, "no <net-file> given; add <input><net-file value=\"your.net.xml\"/></input>")
+    net_file = (base / net_value).resolve()
+    route_files = [(base / f).resolve() for f in _file_list(options.get("route-files", options.get("r", "")))]
+    additional = [(base / f).resolve() for f in _file_list(options.get("additional-files", options.get("a", "")))]
+
+    try:
+        step_length = float(options.get("step-length", DEFAULT_STEP_LENGTH))
+        begin = float(options.get("begin", options.get("b", 0.0)))
+    except ValueError:
+        raise ScenarioError(path, "step-length and begin must be numbers of seconds") from None
+    if not step_length > 0:
+        raise ScenarioError(path, f"step-length must be > 0 s, got {step_length}")
+
+    geometry = _read_net(net_file)
+
+    vtypes: dict[str, VType] = {}
+    distributions: set[str] = set()
+    routes: dict[str, tuple[str, ...]] = {}
+    vehicles: list[tuple[ET.Element, Path]] = []
+    for f in additional + route_files:
+        what = "route file" if f in route_files else "additional file"
+        r = _parse(f, what)
+        for el in r.iter("vType"):
+            vt = _read_vtype(el, f)
+            vtypes[vt.id] = vt
+        for el in r.iter("vTypeDistribution"):
+            distributions.add(el.get("id", ""))
+        for el in r.iter("route"):
+            if el.get("id"):
+                routes[el.get("id")] = tuple(el.get("edges", "").split())
+        for tag in ("vehicle", "flow", "trip"):
+            vehicles.extend((el, f) for el in r.iter(tag))
+
+    learners: list[LearnerSpec] = []
+    blockers: list[str] = []
+    for el, f in vehicles:
+        vid = el.get("id")
+        if not vid:
+            raise ScenarioError(f, f"a <{el.tag}> has no id")
+        type_id = el.get("type", "DEFAULT_VEHTYPE")
+        vt = vtypes.get(type_id)
+        if vt is None and type_id not in distributions and type_id != "DEFAULT_VEHTYPE":
+            raise ScenarioError(f, f"{el.tag} '{vid}' uses vType '{type_id}', which no route or additional file defines")
+        if vt is not None and vt.role == "blocker" and el.tag == "vehicle":
+            blockers.append(vid)
+        if vt is None or vt.role != "learner":
+            continue
+        learners.append(_read_learner(el, f, vt, routes, geometry, begin))
+
+    if not learners:
+        raise ScenarioError(
+            path,
+            f"no learner vehicle: give a vType <param key=\"{ROLE_PARAM}\" value=\"learner\"/> and at least one <vehicle> of that type",
+        )
+    return Scenario(
+        path=path.resolve(),
+        net_file=net_file,
+        route_files=route_files,
+        additional_files=additional,
+        step_length=step_length,
+        begin=begin,
+        geometry=geometry,
+        vtypes=vtypes,
+        learners=learners,
+        blocker_ids=blockers,
+    )
+
+
+def _read_net(net_file: Path) -> LaneGeometry:
+    root = _parse(net_file, "network file")
+    if root.tag != "net":
+        raise ScenarioError(net_file, f"root element is <{root.tag}>, expected <net>; build the network with netconvert")
+    lanes: dict[str, Lane] = {}
+    skipped = 0
+    for edge in root.iter("edge"):
+        func = edge.get("function", "normal")
+        if func in ("walkingarea", "crossing"):
+            continue
+        for ln in edge.iter("lane"):
+            if not _drivable(ln):
+                skipped += 1
+                continue
+            try:
+                pts = np.array(
+                    [[float(v) for v in xy.split(",")[:2]] for xy in ln.get("shape", "").split()], dtype=float
+                )
+                width = float(ln.get("width", 3.2))
+                index = int(ln.get("index", 0))
+            except ValueError:
+                raise ScenarioError(net_file, f"lane '{ln.get('id')}' has a malformed shape or width") from None
+            if pts.ndim != 2 or len(pts) < 2:
+                raise ScenarioError(net_file, f"lane '{ln.get('id')}' has fewer than two shape points")
+            keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+            pts = pts[keep]
+            if len(pts) < 2:
+                continue  # zero-length internal lane
+            lanes[ln.get("id")] = Lane(
+                id=ln.get("id"), edge_id=edge.get("id"), index=index, width=width, shape=pts,
+                internal=(func == "internal"), sumo_index=index,
+            )  # fmt: skip
+    if not any(not ln.internal for ln in lanes.values()):
+        what = f"no lane vehicles may use ({skipped} sidewalk, bike or rail lanes)" if skipped else "no lanes"
+        raise ScenarioError(net_file, f"the network has {what}; the robots need a road (allow passenger or custom1)")
+    by_edge: dict[str, list[Lane]] = {}
+    for ln in lanes.values():
+        by_edge.setdefault(ln.edge_id, []).append(ln)
+    for siblings in by_edge.values():  # number the drivable lanes 0, 1, ... from the right
+        for k, ln in enumerate(sorted(siblings, key=lambda x: x.sumo_index)):
+            if ln.index != k:
+                lanes[ln.id] = dataclasses.replace(ln, index=k)
+    return LaneGeometry(lanes)
+
+
+# vehicle classes a robot may be (SUMO's defaults are passenger); a lane allowing none of them is
+# a sidewalk, bike lane, track ...: not part of the road the robots see
+_ROAD_CLASSES = {"passenger", "private", "custom1", "custom2", "taxi", "bus", "coach", "delivery", "truck", "trailer",
+                 "emergency", "authority", "army", "vip", "hov", "evehicle", "motorcycle", "moped"}
+
+
+def _drivable(ln: ET.Element) -> bool:
+    allow, disallow = ln.get("allow"), ln.get("disallow")
+    if allow is not None:
+        classes = set(allow.split())
+        return "all" in classes or bool(classes & _ROAD_CLASSES)
+    if disallow is not None:
+        classes = set(disallow.split())
+        return "all" not in classes and not _ROAD_CLASSES <= classes
+    return True
+
+
+def _read_vtype(el: ET.Element, f: Path) -> VType:
+    vid = el.get("id")
+    if not vid:
+        raise ScenarioError(f, "a <vType> has no id")
+    vals = {}
+    for key, default in _VTYPE_DEFAULTS.items():
+        try:
+            vals[key] = float(el.get(key, default))
+        except ValueError:
+            raise ScenarioError(f, f"vType '{vid}': {key} must be a number") from None
+    role = None
+    for p in el.iter("param"):
+        if p.get("key") == ROLE_PARAM:
+            role = p.get("value")
+    if role not in (None, "learner", "blocker"):
+        raise ScenarioError(f, f"vType '{vid}': {ROLE_PARAM} must be 'learner' or 'blocker', got '{role}'")
+    color = None
+    if el.get("color"):
+        try:
+            c = [float(v) for v in el.get("color").split(",")[:3]]
+            color = tuple(v / 255 if max(c) > 1 else v for v in c)
+        except ValueError:
+            color = None  # a named colour; rendering picks its own
+    if role == "learner" and not (0.05 <= vals["length"] <= MAX_ROBOT_LENGTH and 0.03 <= vals["width"] <= MAX_ROBOT_LENGTH):
+        raise ScenarioError(
+            f,
+            f"learner vType '{vid}' is {vals['length']:g} x {vals['width']:g} m; learners are robots between 0.05 and "
+            f"{MAX_ROBOT_LENGTH:g} m: set length and width, e.g. length=\"0.20\" width=\"0.15\"",
+        )
+    return VType(vid, vals["length"], vals["width"], vals["maxSpeed"], vals["minGap"], role, color)
+
+
+def _read_learner(el, f: Path, vt: VType, routes, geometry: LaneGeometry, begin: float) -> LearnerSpec:
+    vid = el.get("id")
+    if el.tag != "vehicle":
+        raise ScenarioError(f, f"learner '{vid}' is a <{el.tag}>; declare each learner as one <vehicle> with a route")
+    inline = el.find("route")
+    if inline is not None:
+        edges = tuple(inline.get("edges", "").split())
+    elif el.get("route"):
+        if el.get("route") not in routes:
+            raise ScenarioError(f, f"learner '{vid}' uses route '{el.get('route')}', which no route file defines")
+        edges = routes[el.get("route")]
+    else:
+        raise ScenarioError(f, f"learner '{vid}' has no route; add route=\"...\" or an inline <route edges=\"...\"/>")
+    if not edges:
+        raise ScenarioError(f, f"learner '{vid}' has an empty route")
+    missing = [e for e in edges if e not in geometry.edges]
+    if missing:
+        raise ScenarioError(f, f"learner '{vid}': route edge(s) {', '.join(missing)} are not in the network")
+    try:
+        depart = float(el.get("depart", "0"))
+    except ValueError:
+        raise ScenarioError(f, f"learner '{vid}': depart must be a time in seconds, got '{el.get('depart')}'") from None
+    if depart > begin + 1e-9:
+        raise ScenarioError(f, f"learner '{vid}' departs at {depart:g} s; learners must depart at the begin time ({begin:g} s)")
+    lanes = geometry.edges[edges[0]]
+    try:
+        sumo_lane = int(el.get("departLane", "0"))
+    except ValueError:
+        raise ScenarioError(f, f"learner '{vid}': departLane must be a lane index for learners, got '{el.get('departLane')}'") from None
+    found = geometry.from_sumo_index(edges[0], sumo_lane)
+    if found is None:
+        valid = ", ".join(str(ln.sumo_index) for ln in lanes)
+        raise ScenarioError(f, f"learner '{vid}': departLane {sumo_lane} is not a drivable lane of edge '{edges[0]}' "
+                               f"(its lanes: {valid})")
+    lane = found.index
+    raw_pos = el.get("departPos", str(vt.length))
+    try:
+        pos = float(raw_pos)
+    except ValueError:
+        raise ScenarioError(f, f"learner '{vid}': departPos must be metres for learners, got '{raw_pos}'") from None
+    lane_len = lanes[lane].length
+    if pos < 0:
+        pos += lane_len  # as SUMO: a negative departPos counts from the lane's end
+    if not 0.0 <= pos <= lane_len + 1e-9:
+        raise ScenarioError(f, f"learner '{vid}': departPos {raw_pos} is outside lane '{lanes[lane].id}' (0..{lane_len:g} m)")
+    if pos < vt.length:  # valid in SUMO: it departs with its back before the lane's start
+        warnings.warn(f"{f}: learner '{vid}' departs at {pos:g} m, less than its length {vt.length:g} m: its back starts "
+                      f"off the road before lane '{lanes[lane].id}' (its centre is placed at "
+                      f"{max(pos - vt.length / 2, MIN_CENTRE_S):g} m)", ScenarioWarning, stacklevel=4)
+    return LearnerSpec(vid, vt, edges, lane, pos, str(f))
