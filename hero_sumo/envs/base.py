@@ -159,7 +159,7 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
     def _finish(self, obs, rewards, infos, terminated, truncated):
         ids = list(self.agents)
         if terminated or truncated:
-            self.stats.success = bool(self._task_success(truncated))
+            self.stats.success = bool(self._task_success(truncated))  # EpisodeStats keeps it exclusive of the others
             episode = self.stats.summary()
             for a in ids:
                 infos[a]["episode"] = episode
@@ -180,7 +180,7 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
         self.steps += 1
         collided = any(learners[a].collision for a in self.agents)
         off_road = any(learners[a].off_road for a in self.agents)
-        succeeded = self._task_success(False) and not collided
+        succeeded = self._task_success(False) and not collided and not off_road  # the outcomes are exclusive
         terminated = collided or off_road or succeeded
         truncated = self.steps >= self.max_steps and not terminated
         r_h, r_l, terms = {}, {}, {}

@@ -75,8 +75,11 @@ class EpisodeStats:
     """Accumulates one episode; ``summary()`` is the ``infos[a]["episode"]`` of DESIGN §5.
 
     reward: team reward summed over the episode's control steps, averaged over agents;
-    collision: any learner collided; success: the task succeeded (see env); mean_speed: mean
-    learner speed over all steps (m/s); length: control steps.
+    collision: any learner collided; off_road: a learner left the road and none collided;
+    success: the task succeeded with no collision and nobody off the road (see env); mean_speed:
+    mean learner speed over all steps (m/s); length: control steps. An episode ends in at most one
+    of collision, off road and success (a collision outranks leaving the road on the same step, as
+    in r_h), so the three rates add up to at most 1.
     """
 
     def __init__(self):
@@ -100,10 +103,10 @@ class EpisodeStats:
         return {
             "reward": self.reward,
             "collision": self.collision,
-            "success": self.success and not self.collision,
+            "success": self.success and not self.collision and not self.off_road,
             "mean_speed": self._speed_sum / max(self._speed_n, 1),
             "length": self.length,
-            "off_road": self.off_road,
+            "off_road": self.off_road and not self.collision,
         }
 
 

@@ -91,6 +91,39 @@ def test_leaving_the_road_ends_the_episode_costs_as_much_as_a_collision_and_is_c
     assert m["off_road_rate"] == 0.5 and m["collision_rate"] == 0.0 and m["success_rate"] == 0.5
 
 
+def test_a_merge_on_the_step_a_partner_leaves_the_road_is_off_road_not_a_success(merge_env):
+    u = merge_env.unwrapped
+    b = u.cosim.traffic[u.blocker]
+    # the merger wholly ahead in the other lane (a merge by itself), learner_2 beyond the road's left edge
+    u.cosim.place({"learner_0": (b.x + 0.4, 0.15, 0.0, 0.0), "learner_2": (b.x + 1.5, 0.55, 0.0, 0.08)})
+    assert u._task_success(False)
+    _, rew, term, _, infos = merge_env.step({a: 0 for a in merge_env.agents})
+    ep, terms = infos["learner_0"]["episode"], infos["learner_0"]["reward_terms"]
+    assert all(term.values()) and ep["length"] == 1
+    assert ep["off_road"] and not ep["success"] and not ep["collision"]
+    assert terms["goal"] == 0.0 and terms["off_road"] == -20.0  # no bonus beside the penalty
+    assert rew["learner_0"] == pytest.approx(0.5 * -20.0 + 0.5 * terms["travel"])
+
+
+def test_collision_off_road_and_success_are_exclusive_so_their_rates_add_to_at_most_one():
+    from hero_sumo.task.rewards import EpisodeStats
+
+    def episode(collided, off_road, success):
+        s = EpisodeStats()
+        s.add_step({"a": 0.0}, [0.1], collided, off_road)
+        s.success = success
+        return s.summary()
+
+    every = [episode(c, o, w) for c in (False, True) for o in (False, True) for w in (False, True)]
+    for ep in every:
+        assert ep["collision"] + ep["off_road"] + ep["success"] <= 1
+    assert episode(True, True, True)["collision"] and not episode(True, True, True)["off_road"]
+    assert episode(False, True, True)["off_road"] and not episode(False, True, True)["success"]
+    m = aggregate(every)
+    assert m["collision_rate"] == 0.5 and m["off_road_rate"] == 0.25 and m["success_rate"] == 0.125
+    assert m["collision_rate"] + m["off_road_rate"] + m["success_rate"] <= 1.0
+
+
 # -- a collision SUMO reports ---------------------------------------------------------------------------
 
 
