@@ -20,11 +20,11 @@ from hero_sumo.sim.scenario import Scenario, ScenarioError
 
 
 def format_table(rows: dict[str, dict]) -> str:
-    head = "| policy | episodes | collision rate | success rate | mean speed (m/s) | mean episode reward |"
-    lines = [head, "|---|---|---|---|---|---|"]
+    head = "| policy | episodes | success rate | collision rate | off-road rate | mean speed (m/s) | mean episode reward |"
+    lines = [head, "|---|---|---|---|---|---|---|"]
     for name, m in rows.items():
-        lines.append(f"| {name} | {m['episodes']} | {m['collision_rate']:.3f} | {m['success_rate']:.3f} | "
-                     f"{m['mean_speed']:.4f} | {m['mean_episode_reward']:.2f} |")
+        lines.append(f"| {name} | {m['episodes']} | {m['success_rate']:.3f} | {m['collision_rate']:.3f} | "
+                     f"{m.get('off_road_rate', 0.0):.3f} | {m['mean_speed']:.4f} | {m['mean_episode_reward']:.2f} |")
     return "\n".join(lines)
 
 
@@ -56,8 +56,11 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoint", default="best", choices=["best", "last"], help="which checkpoint to evaluate")
     p.add_argument("--video", help="also write one greedy episode as .mp4 or .gif")
     p.add_argument("--rule", action="store_true", help="also evaluate the rule policy on the run's skills (eval_rule.json)")
+    p.add_argument("--skills", help="the skills.pt to use where the run directory's own cannot be found (a copied run)")
     args = p.parse_args(argv)
-    from hero_sumo.learn.run.config import EVAL_SEED0, config_from_json
+    from hero_sumo.envs.render import check_video_path
+    from hero_sumo.learn.checkpoints import CorruptCheckpoint, checkpoint_file, safe_load
+    from hero_sumo.learn.run.config import EVAL_SEED0, load_run_config
     from hero_sumo.learn.run.rollout import make_learner, option_env
     from hero_sumo.learn.run.threads import one_thread
     from hero_sumo.learn.run.trainer import evaluate_run, run_skills, trained_agents
@@ -69,14 +72,23 @@ def main(argv=None) -> int:
     if args.episodes < 0 or (args.episodes == 0 and not args.video):
         print("error: --episodes must be >= 1 (or 0 with --video: only the video)", file=sys.stderr)
         return 2
-    try:
-        if not (run_dir / "config.json").exists():
-            raise FileNotFoundError(f"{run_dir}: not a run directory (no config.json)")
+    try:  # everything a user can get wrong, before anything runs or is written
+        if args.video:
+            check_video_path(args.video)
+        cfg = load_run_config(run_dir)
+        if args.skills:
+            if not Path(args.skills).is_file():
+                raise FileNotFoundError(f"{args.skills}: skills file not found (it is a run's skills.pt)")
+            cfg.skills_file = str(Path(args.skills).resolve())
         if args.scenario:
             Scenario.load(args.scenario)
-        result = (evaluate_run(run_dir, episodes=args.episodes, scenario=args.scenario, checkpoint=args.checkpoint)
-                  if args.episodes else None)
-    except (ScenarioError, FileNotFoundError) as exc:
+        trained_agents(cfg, args.scenario)  # the training scenario, or the one evaluated on
+        skills = load_skills(run_skills(run_dir, cfg) if not args.skills else cfg.skills_file)
+        ckpt = checkpoint_file(run_dir, args.checkpoint)
+        state = safe_load(ckpt)
+        result = (evaluate_run(run_dir, episodes=args.episodes, scenario=args.scenario, checkpoint=args.checkpoint,
+                               cfg=cfg, skills_agent=skills) if args.episodes else None)
+    except (ScenarioError, FileNotFoundError, CorruptCheckpoint, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if result is not None:
@@ -85,7 +97,7 @@ def main(argv=None) -> int:
     if args.rule and result is not None:
         from hero_sumo.learn.run.trainer import evaluate_rule_policy
 
-        rule = evaluate_rule_policy(run_dir, episodes=args.episodes, scenario=args.scenario)
+        rule = evaluate_rule_policy(run_dir, episodes=args.episodes, scenario=args.scenario, cfg=cfg, skills_agent=skills)
         rname = "eval_rule.json" if not args.scenario else f"eval_rule_{Path(args.scenario).stem}.json"
         (run_dir / rname).write_text(json.dumps(rule, indent=2))
         rows["rule policy (same skills)"] = rule
@@ -93,15 +105,11 @@ def main(argv=None) -> int:
         print(format_table(rows))
     if args.video:
         from hero_sumo.envs.render import record_episode, write_video
-        from hero_sumo.learn.checkpoints import safe_load
 
-        cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
-        skills = load_skills(run_skills(run_dir, cfg))
-        env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg),
-                         render_mode="rgb_array")
+        env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0,
+                         names=trained_agents(cfg, args.scenario), render_mode="rgb_array")
         learner = make_learner(cfg, env)
-        ckpt = run_dir / "checkpoints" / f"{args.checkpoint}.pt"
-        learner.load_state_dict(safe_load(ckpt if ckpt.exists() else run_dir / "checkpoints" / "last.pt")["learner"])
+        learner.load_state_dict(state["learner"])
 
         inner = getattr(env, "back", {})  # the env's own ids, when its learners were renamed to the policy's
 
@@ -113,7 +121,8 @@ def main(argv=None) -> int:
         frames, episode = record_episode(env, policy, EVAL_SEED0)
         env.close()
         out = write_video(frames, args.video, fps=max(1, round(4 / env.dt)))
-        print(f"video: {out} ({len(frames)} frames, success={episode['success']}, collision={episode['collision']})")
+        print(f"video: {out} ({len(frames)} frames, success={episode['success']}, collision={episode['collision']}, "
+              f"off_road={episode['off_road']})")
     return 0
 
 

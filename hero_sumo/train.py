@@ -108,7 +108,7 @@ def config_from_args(args):
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from hero_sumo.learn.checkpoints import NonFiniteLoss
+    from hero_sumo.learn.checkpoints import CorruptCheckpoint, NonFiniteLoss
     from hero_sumo.learn.run.trainer import train
     from hero_sumo.learn.run.workers import WorkersFailing
 
@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     run_dir = args.run_dir or f"runs/{Path(args.scenario).stem}-{args.algo}-{args.preset}-s{args.seed}"
     try:
         result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress, skills_only=args.skills_only)
-    except (ScenarioError, FileNotFoundError, FileExistsError) as exc:
+    except (ScenarioError, FileNotFoundError, FileExistsError, CorruptCheckpoint) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except WorkersFailing as exc:

@@ -146,7 +146,7 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     from hero_sumo.envs import make_config as env_config
     from hero_sumo.learn.checkpoints import safe_load
     from hero_sumo.learn.features import obs_dim_of
-    from hero_sumo.learn.run.config import config_from_json
+    from hero_sumo.learn.run.config import load_run_config
     from hero_sumo.learn.run.rollout import make_learner
     from hero_sumo.learn.run.trainer import run_skills, trained_agents
     from hero_sumo.learn.skills import EXTRAS, MAX_LANES, load_skills
@@ -158,7 +158,7 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     ckpt = run_dir / "checkpoints" / f"{checkpoint}.pt"
     if not ckpt.exists():
         raise FileNotFoundError(f"{ckpt}: no such checkpoint (train the run first, or pick --checkpoint last)")
-    cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
+    cfg = load_run_config(run_dir)
     ecfg = env_config(**cfg.env)
     if ecfg.observe_others:
         raise ValueError(f"{run_dir}: trained with observe_others (the others' options as input): a robot has no such "
@@ -194,7 +194,7 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
           out / "skills.onnx", ["image", "extras"], ["action"])
     oc = OptionConfig()
     spec = {
-        "format": FORMAT, "run": str(run_dir), "algo": cfg.algo, "checkpoint": ckpt.name, "scenario": str(cfg.scenario),
+        "format": FORMAT, "run": str(run_dir), "algo": cfg.algo, "checkpoint": ckpt.name, "scenario": Path(cfg.scenario).name,
         "control_period_s": scenario.step_length, "learners": agents, "high_level": files, "skills": "skills.onnx",
         "inputs": {
             "lidar": {"shape": [rays], "dtype": "float32", "units": f"range / {ecfg.lidar_range} m, 1 = nothing within range",

@@ -30,14 +30,52 @@ def atomic_save(obj, path) -> Path:
     return path
 
 
+class CorruptCheckpoint(ValueError):
+    """A checkpoint file that cannot be read: empty, cut short, or not a hero_sumo checkpoint."""
+
+
 def safe_load(path):
-    """torch.load(weights_only=True): tensors, numpy arrays and plain containers only."""
+    """torch.load(weights_only=True): tensors, numpy arrays and plain containers only. A file that
+    is empty, cut short or holds anything else raises :class:`CorruptCheckpoint` naming it (never
+    torch's advice to load it with weights_only=False, which would run whatever it holds)."""
+    import pickle
+    import zipfile
+
     import numpy as np
 
+    if isinstance(path, str | os.PathLike):  # else a file object (weights sent to a worker)
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such checkpoint")
+    if isinstance(path, Path) and path.stat().st_size == 0:
+        raise CorruptCheckpoint(f"{path}: the checkpoint is empty (0 bytes): it was never written to the end; "
+                                "use another checkpoint or train the run again")
     core = getattr(np, "_core", None) or np.core
     dtypes = [type(np.dtype(t)) for t in ("float32", "float64", "uint8", "int64", "int32", "bool")]
-    with torch.serialization.safe_globals([np.ndarray, np.dtype, core.multiarray._reconstruct, *dtypes]):
-        return torch.load(path, map_location="cpu", weights_only=True)
+    try:
+        with torch.serialization.safe_globals([np.ndarray, np.dtype, core.multiarray._reconstruct, *dtypes]):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, KeyError, ValueError, OSError) as exc:
+        kind = ("it holds objects other than tensors and plain containers" if "Unsupported global" in str(exc)
+                else "not in torch's format" if "weights_only" in str(exc) else type(exc).__name__)
+        raise CorruptCheckpoint(f"{path}: not a readable hero_sumo checkpoint ({kind}); it was cut short, "
+                                "damaged or is another kind of file: use another checkpoint or train the run again") from None
+
+
+def checkpoint_file(run_dir, which: str = "best") -> Path:
+    """The run's ``best.pt`` (else ``last.pt``, for a run that never validated) or ``last.pt``; a
+    missing one names the checkpoints the run has and how to use them."""
+    ckpts = Path(run_dir) / "checkpoints"
+    if which not in ("best", "last"):
+        raise ValueError(f"checkpoint must be best or last, got {which!r}")
+    order = ["best.pt", "last.pt"] if which == "best" else ["last.pt"]
+    for name in order:
+        if (ckpts / name).is_file():
+            return ckpts / name
+    have = sorted(p.name for p in ckpts.glob("*.pt")) if ckpts.is_dir() else []
+    hint = (f"it has {', '.join(have)}" + ("; use --checkpoint best" if "best.pt" in have else "")) if have else \
+        "it has none (committed series keep best.pt of some runs only; train the run to get its weights)"
+    raise FileNotFoundError(f"{ckpts / order[0]}: this run has no {which} checkpoint; {hint}")
 
 
 def check_finite(losses: dict[str, float], where: str) -> None:

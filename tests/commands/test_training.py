@@ -29,14 +29,6 @@ def _rows(run_dir, name="metrics.csv"):
 pytestmark = pytest.mark.slow  # end-to-end runs of the CLIs: `make test-fast` leaves them out
 
 
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("runs") / "smoke"
-    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--run-dir", str(run_dir), "--no-progress"])
-    assert out.returncode == 0, out.stderr[-3000:]
-    return run_dir
-
-
 def _copy(run_dir, tmp_path):
     """A private copy of a shared run directory, for a test that writes into it."""
     import shutil
@@ -48,7 +40,7 @@ def _rates_are_counts(ev):
     n = ev["episodes"]
     for k in ("collision_rate", "success_rate", "off_road_rate"):
         assert 0.0 <= ev[k] <= 1.0 and abs(ev[k] * n - round(ev[k] * n)) < 1e-9, (k, ev[k])  # a fraction of n episodes
-    assert ev["success_rate"] + ev["collision_rate"] <= 1.0  # a success has no collision
+    assert ev["success_rate"] + ev["collision_rate"] + ev["off_road_rate"] <= 1.0  # the outcomes are exclusive
 
 
 def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):

@@ -8,6 +8,8 @@ Everything that decides a run is in :class:`TrainConfig` and is written to the r
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -103,6 +105,76 @@ def config_from_json(d: dict) -> TrainConfig:
     d = {k: v for k, v in d.items() if k in names}
     d["sac"] = SACConfig(**d["sac"])
     return TrainConfig(**d)
+
+
+# -- paths in a run directory ---------------------------------------------------------------------------
+# config.json names the scenario(s) and the skills relative to the run directory, so a run directory
+# (or a whole series) moved or cloned elsewhere still finds them; older runs named them relative to
+# the working directory of training or absolute, and are found by the same search.
+
+PATH_FIELDS = ("scenario", "skills_scenario", "skills_file")
+
+
+def _posix(path: str) -> str:
+    return Path(path).as_posix()
+
+
+def portable_path(path: str | None, run_dir: Path) -> str | None:
+    """``path`` as config.json keeps it: relative to the run directory where it exists as a file,
+    else as given (a shipped scenario's bare name)."""
+    if not path:
+        return path
+    p = Path(path)
+    if not p.exists():
+        return path
+    return _posix(os.path.relpath(p.resolve(), Path(run_dir).resolve()))
+
+
+def find_path(stored: str | None, run_dir: Path) -> str | None:
+    """Where a path config.json names is now: relative to the run directory, to the working
+    directory (older runs), absolute; else the same trailing path parts (two at least) under the
+    run directory or one of its ancestors (a series cloned to another path); else, for a scenario,
+    the shipped one of that name. Unfound, it is returned as stored, and loading it names it."""
+    if not stored:
+        return stored
+    from hero_sumo.sim.scenario import shipped_scenarios
+
+    run_dir = Path(run_dir).resolve()
+    p = Path(stored)
+    for c in ([p] if p.is_absolute() else [run_dir / p, Path.cwd() / p]):
+        if c.exists():
+            return str(c.resolve())
+    parts = [x for x in p.parts if x not in (p.anchor, "..", ".")]
+    for base in (run_dir, *run_dir.parents):
+        for i in range(0, len(parts) - 1):
+            c = base.joinpath(*parts[i:])
+            if c.is_file():
+                return str(c)
+    name = p.name[: -len(".sumocfg")] if p.name.endswith(".sumocfg") else p.name
+    shipped = shipped_scenarios().get(name)
+    return str(shipped) if shipped is not None and (p.suffix in ("", ".sumocfg")) else stored
+
+
+def portable_config(d: dict, run_dir: Path) -> dict:
+    """config.json's dict with its paths relative to ``run_dir``."""
+    out = {**d, **{k: portable_path(d.get(k), run_dir) for k in PATH_FIELDS}}
+    out["mix"] = [portable_path(m, run_dir) for m in d.get("mix", [])]
+    return out
+
+
+def load_run_config(run_dir) -> TrainConfig:
+    """A run directory's config.json, its paths found for where the run directory is now."""
+    run_dir = Path(run_dir)
+    f = run_dir / "config.json"
+    if not f.is_file():
+        raise FileNotFoundError(f"{f}: not a run directory (no config.json)")
+    try:
+        d = json.loads(f.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{f}: not readable as JSON ({exc}); it was cut short or edited by hand") from None
+    d = {**d, **{k: find_path(d.get(k), run_dir) for k in PATH_FIELDS}}
+    d["mix"] = [find_path(m, run_dir) for m in d.get("mix", [])]
+    return config_from_json(d)
 
 
 def skills_scenario_for(cfg: TrainConfig) -> str:

@@ -31,17 +31,20 @@ from pathlib import Path
 import torch
 
 from hero_sumo.learn.algos import ALGOS
-from hero_sumo.learn.checkpoints import NonFiniteLoss, atomic_save, check_finite, safe_load
+from hero_sumo.learn.checkpoints import NonFiniteLoss, atomic_save, check_finite, checkpoint_file, safe_load
 from hero_sumo.learn.run.config import (
     EVAL_SEED0,
     PRESETS,
     SKILL_VAL_SEED0,
     VAL_SEED0,
     TrainConfig,
-    config_from_json,
     config_to_json,
     episode_seed,
+    find_path,
+    load_run_config,
     make_config,
+    portable_config,
+    portable_path,
     skills_scenario_for,
 )
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
@@ -74,12 +77,12 @@ def _prepare(cfg: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
     if resume:
         if not (run_dir / "config.json").exists():
             raise FileNotFoundError(f"{run_dir}: nothing to resume (no config.json); start the run without --resume")
-        saved = config_from_json(json.loads((run_dir / "config.json").read_text()))
+        saved = load_run_config(run_dir)
         saved.episodes = cfg.episodes
         return saved
     if (run_dir / "metrics.csv").exists():
         raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --run-dir")
-    _write_json(run_dir / "config.json", config_to_json(cfg))
+    _write_json(run_dir / "config.json", portable_config(config_to_json(cfg), run_dir))
     return cfg
 
 
@@ -260,20 +263,21 @@ def _checkpoint(cfg: TrainConfig, learner_state: dict, episode: int, best: float
     return {"algo": cfg.algo, "episode": episode, "best": best, "learner": learner_state}
 
 
-def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = None) -> dict:
+def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = None, cfg: TrainConfig | None = None,
+                         skills_agent=None) -> dict:
     """The rule policy on the run's learned skills and the same evaluation seeds: the reference row."""
     from hero_sumo.envs.policies import run_episodes
     from hero_sumo.task.controllers import RulePolicy
 
     run_dir = Path(run_dir)
-    cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
-    skills = load_skills(run_skills(run_dir, cfg))
-    env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg))
+    cfg = cfg or load_run_config(run_dir)
+    skills = skills_agent or load_skills(run_skills(run_dir, cfg))
+    env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg, scenario))
     try:
         metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
     finally:
         env.close()
-    return {"algo": "rule", "scenario": str(scenario or cfg.scenario), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1],
+    return {"algo": "rule", "scenario": portable_path(str(scenario or cfg.scenario), run_dir), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1],
             **metrics}
 
 
@@ -281,12 +285,10 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
                  skills_agent=None, checkpoint: str = "best") -> dict:
     """Greedy evaluation of a run's best (else last) checkpoint on the fixed evaluation seeds."""
     run_dir = Path(run_dir)
-    cfg = cfg or config_from_json(json.loads((run_dir / "config.json").read_text()))
+    cfg = cfg or load_run_config(run_dir)
     skills_agent = skills_agent or load_skills(run_skills(run_dir, cfg))
-    ckpt = run_dir / "checkpoints" / f"{checkpoint}.pt"
-    if not ckpt.exists():
-        ckpt = run_dir / "checkpoints" / "last.pt"
-    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0, names=trained_agents(cfg))
+    ckpt = checkpoint_file(run_dir, checkpoint)
+    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0, names=trained_agents(cfg, scenario))
     try:
         learner = make_learner(cfg, env)
         state = safe_load(ckpt)
@@ -295,7 +297,7 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
     finally:
         env.close()
     return {"algo": cfg.algo, "checkpoint": ckpt.name, "checkpoint_episode": state["episode"],
-            "scenario": str(scenario or cfg.scenario), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1], **metrics}
+            "scenario": portable_path(str(scenario or cfg.scenario), run_dir), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1], **metrics}
 
 
 def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple[dict, dict | None]:
@@ -324,34 +326,33 @@ def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple
         return best, last.result()
 
 
-def trained_agents(cfg: TrainConfig) -> list[str]:
-    """The agents a run's policy was trained as: its first scenario's learners."""
-    from hero_sumo.sim.scenario import load_scenario
+def trained_agents(cfg: TrainConfig, instead: str | None = None) -> list[str]:
+    """The agents a run's policy was trained as: its first scenario's learners. Where that scenario
+    is no longer to be found and the run is evaluated on ``instead``, that one's learners (in order)."""
+    from hero_sumo.sim.scenario import ScenarioError, load_scenario
 
-    return list(load_scenario(cfg.scenario).learner_ids)
+    try:
+        return list(load_scenario(cfg.scenario).learner_ids)
+    except ScenarioError:
+        if instead is None:
+            raise
+        return list(load_scenario(instead).learner_ids)
 
 
 def run_skills(run_dir, cfg: TrainConfig) -> Path:
-    """The skills a run used: its own copy, else the file it was given, else that file found by its
-    trailing path parts under the run directory's ancestors (a committed series read from a clone
-    at another path: results/merge/skills/set-0/skills.pt)."""
+    """The skills a run used: its own copy, else the file config.json names, found as ``find_path``
+    finds it (a committed series read from a clone at another path: results/merge/skills/set-0/skills.pt)."""
     run_dir = Path(run_dir).resolve()
     own = run_dir / "skills.pt"
     if own.exists():
         return own
-    given = Path(cfg.skills_file) if cfg.skills_file else None
-    if given is None:
+    if not cfg.skills_file:
         raise FileNotFoundError(f"{own}: the run has no skills.pt and its config.json names no skills_file")
-    if given.exists():
-        return given
-    parts = given.parts
-    for base in run_dir.parents:
-        for i in range(1, len(parts) - 1):  # at least the file and its folder
-            candidate = base.joinpath(*parts[i:])
-            if candidate.exists():
-                return candidate
-    raise FileNotFoundError(f"{given}: the skills this run used (config.json skills_file) are not here and no "
-                            f"file with its trailing path exists above {run_dir}; copy them to {own}")
+    found = Path(find_path(cfg.skills_file, run_dir))
+    if found.is_file():
+        return found
+    raise FileNotFoundError(f"{cfg.skills_file}: the skills this run used (config.json skills_file) are not here and no "
+                            f"file with its trailing path exists above {run_dir}; copy them to {own} (or pass --skills)")
 
 
 

@@ -1,0 +1,78 @@
+"""A run directory works wherever it is copied and whatever the working directory: its config.json
+names its scenario and skills relative to itself (older runs: relative to where training ran, or
+absolute), and evaluate finds them, or says exactly what to pass."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from tests.support import ROOT
+
+COMMITTED = ROOT / "results" / "merge" / "hero-s0"  # a committed run with its best.pt
+SKILLS_SET = ROOT / "results" / "merge" / "skills" / "set-0"
+
+
+def _evaluate(cwd, *args):
+    return subprocess.run([sys.executable, "-m", "hero_sumo.evaluate", *map(str, args)], cwd=cwd, capture_output=True,
+                          text=True, timeout=600)
+
+
+@pytest.fixture
+def cloned_series(tmp_path):
+    """The committed run and its set of skills under another root, as a clone at another path has
+    them, with config.json naming the skills by the training machine's absolute path."""
+    clone = tmp_path / "elsewhere" / "results" / "merge"
+    run = clone / "hero-s0"
+    shutil.copytree(COMMITTED, run)
+    shutil.copytree(SKILLS_SET, clone / "skills" / "set-0")
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["skills_file"] = "/nowhere/main/results/merge/skills/set-0/skills.pt"
+    cfg["scenario"] = "scenarios/merge.sumocfg"  # relative to the working directory of training
+    (run / "config.json").write_text(json.dumps(cfg, indent=2))
+    return run
+
+
+def test_a_cloned_run_evaluates_from_any_folder_and_on_a_scenario_named(cloned_series, tmp_path):
+    other = tmp_path / "somewhere_else"
+    other.mkdir()
+    res = _evaluate(other, cloned_series, "--episodes", "1")
+    assert res.returncode == 0, res.stderr
+    ev = json.loads((cloned_series / "eval_1ep.json").read_text())  # the committed 100-episode eval.json is kept
+    assert ev["episodes"] == 1 and ev["checkpoint"] == "best.pt"
+    assert not ev["scenario"].startswith("/")  # recorded relative to the run directory
+    res = _evaluate(other, cloned_series, "--episodes", "1", "--scenario", "merge_traffic")
+    assert res.returncode == 0, res.stderr
+    assert json.loads((cloned_series / "eval_merge_traffic.json").read_text())["episodes"] == 1
+
+
+def test_a_run_copied_without_its_skills_names_the_fix_and_takes_them_by_hand(tmp_path):
+    run = tmp_path / "alone"
+    shutil.copytree(COMMITTED, run)
+    res = _evaluate(tmp_path, run, "--episodes", "1")
+    cfg = json.loads((run / "config.json").read_text())
+    if (ROOT / cfg["skills_file"]).is_file() and cfg["skills_file"].startswith("/"):
+        pytest.skip("the config names the skills by an absolute path that exists on this machine")
+    assert res.returncode == 2 and "--skills" in res.stderr and res.stderr.count("\n") == 1
+    res = _evaluate(tmp_path, run, "--episodes", "1", "--skills", SKILLS_SET / "skills.pt")
+    assert res.returncode == 0, res.stderr
+
+
+def test_a_new_run_directory_names_its_paths_relative_to_itself(smoke_run):
+    cfg = json.loads((smoke_run / "config.json").read_text())
+    for key in ("scenario", "skills_file"):
+        if cfg.get(key):
+            assert not cfg[key].startswith("/") and (smoke_run / cfg[key]).resolve().is_file(), (key, cfg[key])
+
+
+def test_no_committed_file_carries_an_absolute_path_of_the_machine_that_wrote_it():
+    import re
+
+    pattern = re.compile(r'"(/(?:work|root|home|tmp)/[^"]*)"')
+    found = []
+    for f in (ROOT / "results").rglob("*"):
+        if f.suffix in (".json", ".csv", ".md") and f.is_file():
+            found += [f"{f.relative_to(ROOT)}: {m}" for m in pattern.findall(f.read_text(errors="replace"))]
+    assert found == []
