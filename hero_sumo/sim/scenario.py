@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+import re
 import subprocess
 import tempfile
 import warnings
@@ -19,7 +20,9 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import defusedxml.ElementTree as SafeET
 import numpy as np
+from defusedxml import DefusedXmlException
 
 from hero_sumo.sim.geometry import Lane, LaneGeometry
 
@@ -71,23 +74,48 @@ def sumo_binary(name: str = "sumo") -> str:
 
 
 @functools.lru_cache(maxsize=1)
-def known_sumo_options() -> frozenset[str]:
-    """Every option name (and synonym) the installed SUMO accepts, read from its own template."""
+def _sumo_template() -> ET.Element:
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "template.xml")
-        subprocess.run(
-            [sumo_binary("sumo"), "--save-template", out],
-            check=True,
-            capture_output=True,
-            timeout=60,
-        )
-        root = ET.parse(out).getroot()
-    names: set[str] = set()
-    for section in root:
+        subprocess.run([sumo_binary("sumo"), "--save-template", out], check=True, capture_output=True, timeout=60)
+        return ET.parse(out).getroot()  # SUMO's own file
+
+
+def _names(opt: ET.Element) -> set[str]:
+    return {opt.tag, *opt.get("synonymes", "").split()}
+
+
+@functools.lru_cache(maxsize=1)
+def known_sumo_options() -> frozenset[str]:
+    """Every option name (and synonym) the installed SUMO accepts, read from its own template."""
+    return frozenset(n for section in _sumo_template() for opt in section for n in _names(opt))
+
+
+_WRITES = re.compile(r"^(saves?|writes?|record|prefix for network states|files for network states|the filename to output)\b",
+                     re.IGNORECASE)
+
+
+@functools.lru_cache(maxsize=1)
+def sumo_output_options() -> frozenset[str]:
+    """The options (and synonyms) that make SUMO write a file, from its template's help texts: a
+    FILE option that saves, writes or records (every ``*-output``, the logs, ``save-*``), and the
+    devices' output file names."""
+    out: set[str] = set()
+    for section in _sumo_template():
         for opt in section:
-            names.add(opt.tag)
-            names.update(opt.get("synonymes", "").split())
-    return frozenset(names)
+            kind, text = opt.get("type", ""), opt.get("help", "")
+            writes = kind == "FILE" and (bool(_WRITES.match(text)) or opt.tag.endswith(("-output", ".output")))
+            device_file = kind == "STR" and "output" in text.lower() and "filename" in text.lower()
+            if writes or device_file:
+                out |= _names(opt)
+    return frozenset(out)
+
+
+# elements of route and additional files that write where their file/output/dest attribute says
+# (detectors, edge and lane data, probes, calibrators, timed events); rerouter's and variable speed
+# signs' ``file`` is an input
+_READ_FILE_TAGS = {"rerouter", "variableSpeedSign", "include"}
+_WRITE_ATTRS = ("file", "output", "dest")
 
 
 # --------------------------------------------------------------------------------------------
@@ -199,9 +227,12 @@ def _parse(path: Path, what: str) -> ET.Element:
     if not path.is_file():
         raise ScenarioError(path, f"{what} is not a file")
     try:
-        return ET.parse(path).getroot()
+        return SafeET.parse(path).getroot()
     except ET.ParseError as exc:
         raise ScenarioError(path, f"malformed XML in {what}: {exc}; fix the file (e.g. open it in netedit)") from None
+    except DefusedXmlException as exc:  # entity expansion, external entities: never expanded, whatever the expat
+        raise ScenarioError(path, f"{what} declares XML entities or external references ({type(exc).__name__}), which a "
+                                  "scenario may not use; write the values out") from None
     except OSError as exc:
         raise ScenarioError(path, f"cannot read {what}: {exc.strerror}") from None
 
@@ -232,6 +263,10 @@ def _load(path: Path) -> Scenario:
     unknown = sorted(k for k in options if k not in known)
     if unknown:
         raise ScenarioError(path, f"SUMO does not know the option(s) {', '.join(unknown)}; check the spelling (sumo --help)")
+    writers = sorted(k for k in options if k in sumo_output_options())
+    if writers:
+        raise ScenarioError(path, f"the option(s) {', '.join(writers)} would make SUMO write files; a scenario here only "
+                                  "reads its inputs (a run records what it needs in its run directory): remove them")
 
     base = path.parent
     net_value = options.get("net-file") or options.get("n") or options.get("net")
@@ -258,6 +293,11 @@ def _load(path: Path) -> Scenario:
     for f in additional + route_files:
         what = "route file" if f in route_files else "additional file"
         r = _parse(f, what)
+        for el in r.iter():
+            attr = next((a for a in _WRITE_ATTRS if a in el.attrib), None)
+            if attr and el.tag not in _READ_FILE_TAGS:
+                raise ScenarioError(f, f"<{el.tag} id=\"{el.get('id', '')}\"> would make SUMO write '{el.get(attr)}' "
+                                       f"({attr}=); a scenario here only reads its inputs: remove the element or its {attr}")
         for el in r.iter("vType"):
             vt = _read_vtype(el, f)
             vtypes[vt.id] = vt

@@ -1,6 +1,7 @@
 """Every bad input raises ScenarioError naming the file at fault, before SUMO starts; the process
 stays usable and a good scenario loads right after."""
 
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -39,8 +40,50 @@ def test_sumocfg_with_an_option_sumo_does_not_know(tmp_path, nets):
 
 
 def test_net_file_given_as_sumocfg(nets):
-    e = _expect(nets["straight"].name.replace(".net.xml", ".net.xml"), lambda: Scenario.load(Path(str(nets["straight"]))))
-    assert "sumocfg" in e.reason or "configuration" in e.reason
+    e = _expect(nets["straight"].name, lambda: Scenario.load(nets["straight"]))
+    assert e.reason == "root element is <net>, expected <configuration> (is this a .sumocfg?)"
+
+
+# -- a scenario is untrusted input: it reads what it names and never makes SUMO write ------------------
+
+
+def test_an_output_option_is_refused_and_nothing_is_written(tmp_path, nets):
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER)
+    outside = tmp_path.parent / "x.xml"
+    for option in ("summary-output", "tripinfo-output", "log", "save-configuration", "device.ssm.file"):
+        cfg.write_text(cfg.read_text().split("<output>")[0].replace("</configuration>", "") +
+                       f'<output><{option} value="../x.xml"/></output></configuration>')
+        e = _expect(cfg.name, lambda: Scenario.load(cfg))
+        assert option in e.reason and "write" in e.reason
+    assert not outside.exists()
+
+
+def test_a_detector_writing_a_file_in_an_additional_file_is_refused(tmp_path, nets):
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER)
+    add = tmp_path / "det.add.xml"
+    lane = next(ln.get("id") for ln in ET.parse(nets["straight"]).getroot().iter("lane") if not ln.get("id").startswith(":"))
+    add.write_text(f'<additional><inductionLoop id="d" lane="{lane}" pos="1" period="1" file="../../stolen.xml"/></additional>')
+    cfg.write_text(cfg.read_text().replace("</input>", '<additional-files value="det.add.xml"/></input>'))
+    e = _expect("det.add.xml", lambda: Scenario.load(cfg))
+    assert "inductionLoop" in e.reason and "../../stolen.xml" in e.reason
+
+
+@pytest.mark.parametrize("payload", ["entities", "external"])
+def test_hostile_xml_is_refused_whatever_the_expat(tmp_path, nets, payload):
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER)
+    rou = tmp_path / "s.rou.xml"
+    body = rou.read_text()
+    if payload == "entities":  # "billion laughs": expands to gigabytes if expanded
+        dtd = ('<!DOCTYPE routes [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;&a;&a;">'
+               '<!ENTITY c "&b;&b;&b;&b;&b;&b;&b;&b;&b;&b;"><!ENTITY d "&c;&c;&c;&c;&c;&c;&c;&c;&c;&c;">]>')
+        body = body.replace("<routes>", f'{dtd}<routes><!-- &d; -->').replace('id="r"', 'id="r" note="&d;"')
+    else:  # an external entity that would read a local file into the scenario
+        body = body.replace("<routes>", '<!DOCTYPE routes [<!ENTITY x SYSTEM "file:///etc/passwd">]><routes>'
+                            ).replace('id="r"', 'id="r" note="&x;"')
+    rou.write_text(body)
+    e = _expect("s.rou.xml", lambda: Scenario.load(cfg))
+    assert "entities" in e.reason
+    assert Scenario.load(write_scenario(tmp_path, nets["straight"], LEARNER, name="good")).learner_ids == ["l"]  # still usable
 
 
 def test_missing_net_file(tmp_path):
