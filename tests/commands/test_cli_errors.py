@@ -1,0 +1,46 @@
+"""Every mistake on a command line is one line on stderr and exit 2, before anything runs or is
+written (cheap: these are in make test-fast)."""
+
+import subprocess
+import sys
+
+import pytest
+
+from tests.support import ROOT
+
+
+def _run(tmp_path, *args):
+    return subprocess.run([sys.executable, "-m", *map(str, args)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("option, says", [
+    ("--env=time_limit=abc", "env option time_limit takes a number, got 'abc'"),
+    ("--env=shuffle_starts=maybe", "env option shuffle_starts takes true or false, got 'maybe'"),
+    ("--env=lidar_rays=3.5", "env option lidar_rays takes a whole number, got 3.5"),
+    ("--env=camera_noise=-1", "camera_noise must be >= 0"),
+    ("--env=sumo_backend=gpu", "env option sumo_backend takes one of auto, local, process, got 'gpu'"),
+    ("--env=bogus=1", "unknown env option(s) bogus; valid:"),
+    ("--learner=bogus=1", "hero has no option(s) bogus; valid: "),
+])
+def test_a_bad_option_value_stops_train_before_it_writes_a_run_directory(tmp_path, option, says):
+    res = _run(tmp_path, "hero_sumo.train", "merge", "--preset", "smoke", option, "--run-dir", tmp_path / "run")
+    assert res.returncode == 2 and says in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_valid_learner_keys_are_listed(tmp_path):
+    res = _run(tmp_path, "hero_sumo.train", "merge", "--learner=actor_lrr=1e-3", "--run-dir", tmp_path / "run")
+    assert res.returncode == 2 and "actor_lr" in res.stderr.split("valid:")[1]
+
+
+def test_render_refuses_a_video_it_cannot_write_before_running_the_episode(tmp_path):
+    res = _run(tmp_path, "hero_sumo.render", "merge", "--out", tmp_path / "ep.avi")
+    assert res.returncode == 2 and "ep.avi: a video must end in .mp4 or .gif" in res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_evaluate_names_the_checkpoint_a_committed_run_keeps(tmp_path):
+    res = _run(tmp_path, "hero_sumo.evaluate", ROOT / "results/merge/hero-s0", "--checkpoint", "last", "--episodes", "1")
+    assert res.returncode == 2 and "it has best.pt; use --checkpoint best" in res.stderr and res.stderr.count("\n") == 1
+    res = _run(tmp_path, "hero_sumo.evaluate", ROOT / "results/merge/hero-s0", "--video", tmp_path / "ep.webm")
+    assert res.returncode == 2 and "must end in .mp4 or .gif" in res.stderr
