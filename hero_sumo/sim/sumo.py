@@ -15,6 +15,7 @@ import multiprocessing as mp
 import os
 import tempfile
 import threading
+import time
 from dataclasses import dataclass, field
 
 from hero_sumo.sim.scenario import Scenario, ScenarioError
@@ -174,10 +175,16 @@ def _serve(conn, scenario: Scenario, warnings: bool) -> None:
             verb, arg = conn.recv()
             if verb == "close":
                 break
+            if verb == "_fault":  # fault injection for tests: the child hangs or dies
+                if arg == "hang":
+                    time.sleep(10**6)
+                os._exit(13)
             try:
                 conn.send(("ok", getattr(sim, verb)(arg)))
             except (ScenarioError, SumoError) as exc:
                 conn.send(("error", exc))
+            except Exception as exc:  # noqa: BLE001 - libsumo's own errors become the project's, with their message
+                conn.send(("error", SumoError(f"SUMO failed in '{verb}': {type(exc).__name__}: {exc}")))
     except (EOFError, KeyboardInterrupt):
         pass
     finally:
@@ -195,18 +202,32 @@ class _RemoteSumo:
         self._proc.start()
         child.close()
         self._timeout = timeout
+        self._gone: str | None = None  # why the child is no longer usable
 
     def _call(self, verb, arg):
+        if self._gone:
+            raise SumoError(f"{self._gone}; make a new environment (close this one)")
         try:
             self._conn.send((verb, arg))
             if not self._conn.poll(self._timeout):
-                raise SumoError(f"SUMO child process did not answer '{verb}' within {self._timeout:g}s")
+                self._stop(f"the SUMO child process did not answer '{verb}' within {self._timeout:g} s and was stopped")
+                raise SumoError(self._gone)
             status, payload = self._conn.recv()
-        except (EOFError, BrokenPipeError, ConnectionResetError):
-            raise SumoError(f"SUMO child process died (exit code {self._proc.exitcode})") from None
+        except (EOFError, BrokenPipeError, ConnectionResetError, OSError):
+            self._proc.join(timeout=5)
+            self._stop(f"the SUMO child process died (exit code {self._proc.exitcode})")
+            raise SumoError(self._gone) from None
         if status == "error":
             raise payload
         return payload
+
+    def _stop(self, why: str) -> None:
+        """Kill the child and drain nothing more from it: a late reply can never be read as the next one's."""
+        self._gone = why
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(timeout=5)
+        self._conn.close()
 
     def reset(self, seed):
         return self._call("reset", seed)
@@ -215,14 +236,14 @@ class _RemoteSumo:
         return self._call("step", moves)
 
     def close(self):
+        if self._gone:
+            return
         try:
             self._conn.send(("close", None))
         except (BrokenPipeError, OSError):
             pass
         self._proc.join(timeout=5)
-        if self._proc.is_alive():
-            self._proc.kill()
-        self._conn.close()
+        self._stop("closed")
 
 
 class SumoSimulation:

@@ -33,6 +33,7 @@ import torch
 from hero_sumo.learn.run.config import VAL_SEED0, episode_seed
 from hero_sumo.learn.run.rollout import FAILED_EPISODE, evaluate_policy, make_learner, option_env, run_episode
 from hero_sumo.learn.run.threads import one_thread
+from hero_sumo.task.rewards import aggregate
 
 
 class _Recorder:
@@ -149,8 +150,12 @@ def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
         env.close()
 
 
+_CLOSED = object()  # the sender thread's end
+
+
 class _Worker:
-    """One worker process, its pipe, and a thread that moves its messages into a queue."""
+    """One worker process, its pipe, a thread that moves its messages into a queue and one that
+    sends it its tasks."""
 
     def __init__(self, ctx, target, args):
         self.conn, child = ctx.Pipe()
@@ -162,9 +167,14 @@ class _Worker:
         atexit.register(self._reap)
         child.close()
         self.inbox: queue.Queue = queue.Queue()
+        self.outbox: queue.Queue = queue.Queue()
         self.started = threading.Event()  # a word came from it: until then it may still be starting (imports, SUMO, Bullet)
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
+        # tasks go through a thread of their own: the weights (hundreds of KB) fill the pipe's buffer,
+        # and a worker that never reads (hung before its first task) must not block the learner
+        self.sender = threading.Thread(target=self._write, daemon=True)
+        self.sender.start()
 
     def _read(self) -> None:
         while True:
@@ -178,12 +188,23 @@ class _Worker:
             if msg[0] != "ready":
                 self.inbox.put(msg)
 
+    def _write(self) -> None:
+        while True:
+            task = self.outbox.get()
+            if task is _CLOSED:
+                return
+            try:
+                self.conn.send(task)
+            except (BrokenPipeError, OSError, ValueError):  # it died, or was killed and its pipe closed
+                self.inbox.put(("dead", None, None, None))
+                return
+
     def send(self, task) -> bool:
-        try:
-            self.conn.send(task)
-            return True
-        except (BrokenPipeError, OSError):
+        """Queue ``task`` for the worker and return at once (False: the worker is gone)."""
+        if not self.proc.is_alive() and self.proc.exitcode is not None:
             return False
+        self.outbox.put(task)
+        return True
 
     def stop(self, wait: float = 10.0) -> None:
         """Ask it to finish; killed if it has not within ``wait`` seconds."""
@@ -193,6 +214,7 @@ class _Worker:
 
     def kill(self) -> None:
         self._reap()
+        self.outbox.put(_CLOSED)
         self.conn.close()
         atexit.unregister(self._reap)
 
@@ -228,8 +250,10 @@ class RolloutCollector:
         self.sent: dict[int, bytes] = {}  # in-flight episode -> the weights it was dispatched with
         self.faults: dict[int, dict] = {}  # test hooks: episode -> {"crash_after" | "hang_after": steps}
 
+    target = staticmethod(_rollout_main)  # tests put a faulty one here
+
     def _spawn(self, wid: int) -> _Worker:
-        return _Worker(self.ctx, _rollout_main, (self.cfg, self.skills_path, wid))
+        return _Worker(self.ctx, self.target, (self.cfg, self.skills_path, wid))
 
     def worker_of(self, episode: int) -> int:
         return (episode - 1) % self.n
@@ -306,8 +330,11 @@ class RayCollector:
         except ImportError as exc:  # pragma: no cover - depends on the extra
             raise RuntimeError("Ray is not installed: pip install 'hero_sumo[ray]'") from exc
         self.ray = ray
-        if not ray.is_initialized():
+        self.owns_ray = not ray.is_initialized()  # a Ray this collector started is shut down by close()
+        if self.owns_ray:
             ray.init(address=address, num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+        self.failures_in_a_row = 0
+        self.restarts = 0
         self.cfg, self.skills_path, self.n = cfg, str(skills_path), int(n_workers)
         self.actor_cls = ray.remote(num_cpus=1)(_RayWorker)
         self.actors = [self.actor_cls.remote(cfg, self.skills_path, w) for w in range(self.n)]
@@ -339,11 +366,19 @@ class RayCollector:
         try:
             records, result = self.ray.get(future, timeout=self.cfg.worker_timeout)
             apply_records(learner, records, losses)
-        except (self.ray.exceptions.RayError, self.ray.exceptions.GetTimeoutError):
+        except (self.ray.exceptions.RayError, self.ray.exceptions.GetTimeoutError) as exc:
             w = (episode - 1) % self.n
             self.ray.kill(self.actors[w])
+            self.failures_in_a_row += 1
+            if self.failures_in_a_row >= MAX_FAILURES_IN_A_ROW:
+                raise WorkersFailing(f"Ray rollout actors failed {self.failures_in_a_row} episodes in a row (the last: "
+                                     f"episode {episode}, actor {w}: {type(exc).__name__}); run with --workers 0 to see "
+                                     "the error") from None
+            self.restarts += 1
             self.actors[w] = self.actor_cls.remote(self.cfg, self.skills_path, w)
             result = dict(FAILED_EPISODE)
+        else:
+            self.failures_in_a_row = 0
         self.sent.pop(episode, None)
         self._dispatch(episode + self.n, snapshot(learner))
         return result, {k: float(np.mean(v)) for k, v in losses.items()}
@@ -352,6 +387,8 @@ class RayCollector:
         for a in self.actors:
             self.ray.kill(a)
         self.actors = []
+        if self.owns_ray and self.ray.is_initialized():
+            self.ray.shutdown()
 
 
 class _RayWorker:
@@ -387,8 +424,11 @@ def _validation_main(conn, cfg, skills_path: str) -> None:
                 break
             episode, weights = task
             restore(learner, weights)
-            metrics, _ = evaluate_policy(env, learner, range(VAL_SEED0, VAL_SEED0 + cfg.val_episodes))
-            conn.send(("val", episode, metrics, None))
+            episodes = []
+            for seed in range(VAL_SEED0, VAL_SEED0 + cfg.val_episodes):  # one word per episode: a long validation is no hang
+                episodes += evaluate_policy(env, learner, [seed])[1]
+                conn.send(("alive", episode, None, None))
+            conn.send(("val", episode, aggregate(episodes), None))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass
     finally:
@@ -400,35 +440,49 @@ class ValidationWorker:
     its own: ``submit`` returns at once, ``poll`` gives the finished ones in order, ``drain`` waits
     for all. A snapshot's result does not depend on when it is computed."""
 
-    def __init__(self, cfg, skills_path):
+    target = staticmethod(_validation_main)  # tests put a faulty one here
+
+    def __init__(self, cfg, skills_path, timeout: float | None = None):
         self.cfg, self.skills_path = cfg, str(skills_path)
+        self.timeout = float(timeout if timeout is not None else cfg.worker_timeout)  # s without a word: hung
         self.ctx = mp.get_context("spawn")
-        self.worker = _Worker(self.ctx, _validation_main, (cfg, self.skills_path))
+        self.worker = _Worker(self.ctx, self.target, (cfg, self.skills_path))
         self.pending: dict[int, bytes] = {}  # episode -> weights, submitted and not yet back
+        self.failures_in_a_row = 0
+        self.restarts = 0
 
     def submit(self, episode: int, weights: bytes) -> None:
         self.pending[episode] = weights
         if not self.worker.send((episode, weights)):
             self._restart()
 
-    def _restart(self) -> None:
+    def _restart(self, why: str) -> None:
+        self.failures_in_a_row += 1
         self.worker.kill()
-        self.worker = _Worker(self.ctx, _validation_main, (self.cfg, self.skills_path))
+        if self.failures_in_a_row >= MAX_FAILURES_IN_A_ROW:
+            raise WorkersFailing(f"the validation worker failed {self.failures_in_a_row} times in a row (the last: {why}); "
+                                 "run with --workers 0 to see the error")
+        self.restarts += 1
+        self.worker = _Worker(self.ctx, self.target, (self.cfg, self.skills_path))
         for episode, weights in sorted(self.pending.items()):
             self.worker.send((episode, weights))
 
     def _take(self, block: bool) -> list[tuple[int, dict, bytes]]:
         out = []
         while self.pending:
+            wait = self.timeout if self.worker.started.is_set() else max(self.timeout, STARTUP_TIMEOUT)
             try:
-                kind, episode, metrics, _ = self.worker.inbox.get(block=block, timeout=self.cfg.worker_timeout if block else None)
+                kind, episode, metrics, _ = self.worker.inbox.get(block=block, timeout=wait if block else None)
             except queue.Empty:
                 if not block:
                     break
-                kind = "dead"
-            if kind == "dead":
-                self._restart()
+                kind = "hung"
+            if kind == "alive":
                 continue
+            if kind in ("dead", "hung"):
+                self._restart("it died" if kind == "dead" else f"no word for {wait:g} s")
+                continue
+            self.failures_in_a_row = 0
             out.append((episode, metrics, self.pending.pop(episode)))
         return out
 
@@ -440,7 +494,10 @@ class ValidationWorker:
         return self._take(block=True)
 
     def close(self) -> None:
-        self.worker.stop()
+        if self.worker.proc.is_alive():
+            self.worker.stop()
+        else:
+            self.worker.kill()
 
 
 class InlineValidation:

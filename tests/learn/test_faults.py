@@ -1,0 +1,136 @@
+"""Faults end in bounded time with one clear error, never a hang: workers that die or hang before
+their first read, a validation worker that keeps failing, Ray actors that always fail, and the SUMO
+child process hanging or crashing."""
+
+import re
+import time
+
+import pytest
+
+from tests.support import MERGE
+from tests.support.faults import FailingRayWorker, die_at_start, hang_before_reading, validate_forever
+
+
+def _cfg(skills, **kw):
+    from hero_sumo.learn.run.config import make_config
+
+    return make_config(str(MERGE), "smoke", skills_file=str(skills), env={"camera_size": 32, "time_limit": 8.0},
+                       episodes=8, **kw)
+
+
+def _learner(cfg):
+    from hero_sumo.envs import parallel_env
+    from hero_sumo.learn.run.rollout import make_learner
+
+    probe = parallel_env(MERGE, level="option", camera_size=32)
+    learner = make_learner(cfg, probe)
+    probe.close()
+    return learner
+
+
+def test_a_worker_that_hangs_before_its_first_read_never_blocks_the_learner(tiny_skills, monkeypatch):
+    from hero_sumo.learn.run import workers
+
+    monkeypatch.setattr(workers, "STARTUP_TIMEOUT", 2.0)
+    monkeypatch.setattr(workers.RolloutCollector, "target", staticmethod(hang_before_reading))
+    cfg = _cfg(tiny_skills)
+    learner = _learner(cfg)
+    t0 = time.perf_counter()
+    collector = workers.RolloutCollector(cfg, tiny_skills, n_workers=1, timeout=1.0)
+    try:
+        collector.start(learner, 1)  # ~400 KB of weights to a worker that never reads: returns at once
+        assert time.perf_counter() - t0 < 10
+        episode, _ = collector.next_episode(learner, 1)
+        assert episode["worker_failed"] and collector.restarts == 1
+        collector.next_episode(learner, 2)
+        with pytest.raises(workers.WorkersFailing, match="3 episodes in a row"):
+            collector.next_episode(learner, 3)
+    finally:
+        collector.close()
+    assert time.perf_counter() - t0 < 60
+
+
+def test_a_validation_worker_that_keeps_dying_stops_the_run_with_one_error(tiny_skills, monkeypatch):
+    from hero_sumo.learn.run import workers
+
+    monkeypatch.setattr(workers.ValidationWorker, "target", staticmethod(die_at_start))
+    cfg = _cfg(tiny_skills)
+    t0 = time.perf_counter()
+    val = workers.ValidationWorker(cfg, tiny_skills, timeout=5.0)
+    try:
+        val.submit(50, b"weights")
+        with pytest.raises(workers.WorkersFailing, match="validation worker failed 3 times in a row"):
+            val.drain()
+        assert val.restarts == 2
+    finally:
+        val.close()
+    assert time.perf_counter() - t0 < 60
+
+
+def test_a_validation_worker_that_hangs_is_given_up_after_its_timeout(tiny_skills, monkeypatch):
+    from hero_sumo.learn.run import workers
+
+    monkeypatch.setattr(workers, "STARTUP_TIMEOUT", 1.0)
+    monkeypatch.setattr(workers.ValidationWorker, "target", staticmethod(validate_forever))
+    cfg = _cfg(tiny_skills)
+    t0 = time.perf_counter()
+    val = workers.ValidationWorker(cfg, tiny_skills, timeout=1.0)
+    try:
+        val.submit(50, b"weights")
+        with pytest.raises(workers.WorkersFailing, match="no word for"):
+            val.drain()
+    finally:
+        val.close()
+    assert time.perf_counter() - t0 < 60
+
+
+def test_a_long_validation_sends_a_word_per_episode_and_is_not_taken_for_a_hang(tiny_skills):
+    from hero_sumo.learn.run.workers import ValidationWorker, snapshot
+
+    cfg = _cfg(tiny_skills, val_episodes=3)
+    learner = _learner(cfg)
+    val = ValidationWorker(cfg, tiny_skills)
+    try:
+        val.submit(50, snapshot(learner))
+        (episode, metrics, _), = val.drain()
+        assert episode == 50 and metrics["episodes"] == 3 and val.restarts == 0
+    finally:
+        val.close()
+
+
+def test_ray_actors_that_always_fail_stop_the_run_and_close_shuts_ray_down(tiny_skills, monkeypatch):
+    ray = pytest.importorskip("ray")
+    from hero_sumo.learn.run import workers
+
+    monkeypatch.setattr(workers, "_RayWorker", FailingRayWorker)
+    cfg = _cfg(tiny_skills, worker_timeout=60.0)
+    learner = _learner(cfg)
+    collector = workers.RayCollector(cfg, tiny_skills, n_workers=1, num_cpus=1)
+    try:
+        collector.start(learner, 1)
+        assert collector.next_episode(learner, 1)[0]["worker_failed"]
+        assert collector.next_episode(learner, 2)[0]["worker_failed"]
+        with pytest.raises(workers.WorkersFailing, match="Ray rollout actors failed 3 episodes in a row"):
+            collector.next_episode(learner, 3)
+    finally:
+        collector.close()
+    assert not ray.is_initialized()
+
+
+@pytest.mark.parametrize("fault, says", [("hang", "did not answer '_fault' within 2 s and was stopped"),
+                                         ("crash", "died (exit code 13)")])
+def test_the_sumo_child_hanging_or_crashing_is_a_sumo_error_and_the_child_is_gone(fault, says):
+    from hero_sumo.sim.scenario import Scenario
+    from hero_sumo.sim.sumo import SumoError, SumoSimulation
+
+    sim = SumoSimulation(Scenario.load(MERGE), backend="process")
+    remote = sim._impl
+    remote._timeout = 2.0
+    sim.reset(0)
+    t0 = time.perf_counter()
+    with pytest.raises(SumoError, match=re.escape(says)):
+        remote._call("_fault", fault)
+    assert time.perf_counter() - t0 < 20 and not remote._proc.is_alive()
+    with pytest.raises(SumoError, match="make a new environment"):  # never a stale reply
+        sim.reset(1)
+    sim.close()
