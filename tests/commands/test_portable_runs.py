@@ -62,9 +62,8 @@ def test_a_run_copied_without_its_skills_names_the_fix_and_takes_them_by_hand(tm
 
 def test_a_new_run_directory_names_its_paths_relative_to_itself(smoke_run):
     cfg = json.loads((smoke_run / "config.json").read_text())
-    for key in ("scenario", "skills_file"):
-        if cfg.get(key):
-            assert not cfg[key].startswith("/") and (smoke_run / cfg[key]).resolve().is_file(), (key, cfg[key])
+    assert cfg["scenario"] == "merge"  # trained on the shipped scenarios/merge.sumocfg: named, found anywhere
+    assert cfg["skills_file"] is None  # the run trained its own skills (skills.pt beside config.json)
 
 
 def test_no_committed_file_carries_an_absolute_path_of_the_machine_that_wrote_it():

@@ -107,7 +107,7 @@ def test_a_mix_of_scenarios_trains_through_the_rollout_workers(smoke_run, tmp_pa
     rows = [r for r in _rows(run_dir) if r["stage"] == "option"]
     assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4, 5, 6]
     assert not any(r["worker_failed"] in ("True", "1") for r in rows)
-    assert json.loads((run_dir / "config.json").read_text())["mix"] == [str(ROOT / "scenarios" / "s_bend.sumocfg")]
+    assert json.loads((run_dir / "config.json").read_text())["mix"] == ["s_bend"]  # a shipped scenario, by name
 
 
 def _weights_moved(run_dir, algo):
@@ -157,7 +157,7 @@ def test_evaluate_on_another_scenario(smoke_run, tmp_path, nets):
     out = _run(["hero_sumo.evaluate", str(mine), "--episodes", "2", "--scenario", str(cfg)])
     assert out.returncode == 0, out.stderr[-2000:]
     ev = json.loads((mine / "eval_s.json").read_text())
-    assert ev["scenario"] == str(cfg) and ev["episodes"] == 2
+    assert (mine / ev["scenario"]).resolve() == cfg.resolve() and ev["episodes"] == 2  # relative to the run
     _rates_are_counts(ev)
 
 

@@ -120,14 +120,23 @@ def _posix(path: str) -> str:
 
 
 def portable_path(path: str | None, run_dir: Path) -> str | None:
-    """``path`` as config.json keeps it: relative to the run directory where it exists as a file,
-    else as given (a shipped scenario's bare name)."""
+    """``path`` as config.json keeps it: a shipped scenario by its name; else relative to the run
+    directory where the two share a folder below the filesystem's root; else absolute (a file with
+    nothing in common with the run directory's place); a path that is not a file, as given."""
     if not path:
         return path
+    from hero_sumo.sim.scenario import shipped_scenarios
+
     p = Path(path)
     if not p.exists():
         return path
-    return _posix(os.path.relpath(p.resolve(), Path(run_dir).resolve()))
+    p, run_dir = p.resolve(), Path(run_dir).resolve()
+    for name, shipped in shipped_scenarios().items():
+        if shipped.resolve() == p:
+            return name
+    if os.path.commonpath([p, run_dir]) == p.anchor:
+        return _posix(str(p))
+    return _posix(os.path.relpath(p, run_dir))
 
 
 def find_path(stored: str | None, run_dir: Path) -> str | None:
