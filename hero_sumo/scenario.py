@@ -19,15 +19,17 @@ from hero_sumo.task.roles import report
 
 
 def preview(sc: Scenario, out: Path) -> Path:
-    """A bird's-eye picture of the initial state (the env's renderer, reset with seed 0)."""
+    """A bird's-eye picture of the whole network at the initial state (reset with seed 0): the robots
+    coloured and labelled, the blocker labelled, SUMO's cars apart from the option colours."""
     import cv2
 
     from hero_sumo.envs import parallel_env
+    from hero_sumo.envs.render import BirdsEye
 
-    env = parallel_env(sc, level="option", seed=0, render_mode="rgb_array", render_cameras=True)
+    env = parallel_env(sc, level="option", seed=0, render_mode="rgb_array", render_cameras=True, render_lidar=False)
     try:
         env.reset(seed=0)
-        frame = env.render()
+        frame = BirdsEye(env, whole=True).frame()  # the whole network, not the window around the robots
     finally:
         env.close()
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -27,22 +27,37 @@ OPTION_COLORS = {  # RGB
 }
 
 
-class BirdsEye:
-    """Renders the env's current instant as an RGB array (H, W, 3) uint8."""
+SUMO_CAR = (150, 110, 80)  # SUMO's cars whose own colour would read as an option's (its default yellow)
 
-    def __init__(self, env, window_m: float = 4.0):
+
+def _near_an_option_colour(rgb) -> bool:
+    return any(sum(abs(int(c) - o) for c, o in zip(rgb, col, strict=True)) < 120 for col in OPTION_COLORS.values())
+
+
+class BirdsEye:
+    """Renders the env's current instant as an RGB array (H, W, 3) uint8: a window that follows the
+    robots, or with ``whole=True`` the whole network (scenario previews)."""
+
+    def __init__(self, env, window_m: float = 4.0, whole: bool = False):
         self.env = env
-        self.window_m = window_m
+        self.whole = whole
         self.road = env.cosim.world.road
         self.width = env.cfg.render_width
         x0, y0, x1, y1 = env.geometry.bounds
-        self.height_m = min(max(y1 - y0 + 0.6, 1.2), window_m * 0.75)
+        if whole:
+            window_m = max(x1 - x0, (y1 - y0) * 4 / 3) + 0.6
+            self.height_m = max(y1 - y0 + 0.6, 1.2)
+        else:
+            self.height_m = min(max(y1 - y0 + 0.6, 1.2), window_m * 0.75)
+        self.window_m = window_m
         self.height = int(round(self.width * self.height_m / window_m)) // 2 * 2
         self.ppm_out = self.width / window_m
 
     def _view_centre(self) -> tuple[float, float]:
-        pts = np.array([(s.x, s.y) for s in self.env.cosim.learners.values()])
         x0, y0, x1, y1 = self.env.geometry.bounds
+        if self.whole:
+            return (x0 + x1) / 2, (y0 + y1) / 2
+        pts = np.array([(s.x, s.y) for s in self.env.cosim.learners.values()])
         cx = float(np.clip(pts[:, 0].mean() + 0.5, x0 + self.window_m / 2 - 1, x1 - self.window_m / 2 + 1))
         cy = float(pts[:, 1].mean()) if (y1 - y0) > self.height_m else (y0 + y1) / 2
         return cx, cy
@@ -77,8 +92,17 @@ class BirdsEye:
             nose = np.round(np.array([px(*corners[0]), px(*corners[1])]) * 16).astype(np.int32)
             cv2.polylines(img, [nose], False, (255, 255, 255), 2, cv2.LINE_AA, shift=4)
 
-        for veh in cs.traffic.values():
-            box(veh.x, veh.y, veh.yaw, veh.length, veh.width, tuple(int(255 * c) for c in veh.color))
+        def tag(x, y, text, colour, above: float):
+            u, v = px(x, y)
+            cv2.putText(img, text, (int(u) - 12, int(v) - int(above * k / 2) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
+                        cv2.LINE_AA)
+
+        for vid, veh in cs.traffic.items():
+            colour = tuple(int(255 * c) for c in veh.color)
+            box(veh.x, veh.y, veh.yaw, veh.length, veh.width, SUMO_CAR if _near_an_option_colour(colour) else colour,
+                (235, 235, 235))
+            if vid in env.scenario.blocker_ids:
+                tag(veh.x, veh.y, "blocker", (255, 255, 255), veh.width)
         if env.cfg.render_lidar:
             for a, rays in cs.scan(list(cs.learners)).items():
                 me = cs.learners[a]
@@ -92,12 +116,11 @@ class BirdsEye:
             o = env.option_states.get(a)
             option = int(o.option) if o is not None else -1
             spec = cs.specs[a]
-            outline = (255, 0, 0) if me.collision else (20, 20, 20)
+            outline = (255, 0, 0) if me.collision else (255, 140, 0) if me.off_road else (20, 20, 20)
             box(me.x, me.y, me.yaw, spec.length, spec.width, OPTION_COLORS[option], outline)
-            u, v = px(me.x, me.y)
-            label = a.replace("learner_", "L")
-            cv2.putText(img, label, (int(u) - 12, int(v) - int(spec.width * k / 2) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                        (255, 255, 255), 1, cv2.LINE_AA)
+            label = a.replace("learner_", "L") + (" CRASH" if me.collision else " OFF ROAD" if me.off_road else "")
+            tag(me.x, me.y, label, (255, 60, 60) if me.collision else (255, 160, 0) if me.off_road else (255, 255, 255),
+                spec.width)
         panels = [self._header()]
         if env.cfg.render_cameras:
             panels.append(self._insets())
@@ -113,7 +136,8 @@ class BirdsEye:
             parts.append(f"{a.replace('learner_', 'L')}{tag}: {OPTION_NAMES[int(o.option)] if o is not None else '-'}")
         cv2.putText(img, "   ".join(parts), (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
         x = img.shape[1] - 6
-        for name, color in reversed(list(zip(OPTION_NAMES, [OPTION_COLORS[i] for i in range(4)], strict=True))):
+        legend = [*zip(OPTION_NAMES, [OPTION_COLORS[i] for i in range(4)], strict=True), ("SUMO car", SUMO_CAR)]
+        for name, color in reversed(legend):
             (w, _), _ = cv2.getTextSize(name, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)
             x -= w + 18
             cv2.rectangle(img, (x, 7), (x + 10, 17), color, -1)

@@ -481,8 +481,16 @@ def _read_learner(el, f: Path, vt: VType, routes, geometry: LaneGeometry, begin:
     lane_len = lanes[lane].length
     if pos < 0:
         pos += lane_len  # as SUMO: a negative departPos counts from the lane's end
+        warnings.warn(f"{f}: learner '{vid}': departPos {raw_pos} counts from the end of lane '{lanes[lane].id}' "
+                      f"(SUMO's rule): it departs at {pos:g} m of {lane_len:g} m; write the distance from the lane's start "
+                      "if that is not what you meant", ScenarioWarning, stacklevel=4)
     if not 0.0 <= pos <= lane_len + 1e-9:
-        raise ScenarioError(f, f"learner '{vid}': departPos {raw_pos} is outside lane '{lanes[lane].id}' (0..{lane_len:g} m)")
+        hint = ""
+        if lane_len < 2 * pos:  # the lane is far shorter than the place the author had in mind
+            hint = ("; if the lane is shorter than you drew it, netconvert's junction took it: at robot scale build the net "
+                    "with --default.junctions.radius 0.1 (README: scenario authoring)")
+        raise ScenarioError(f, f"learner '{vid}': departPos {raw_pos} is outside lane '{lanes[lane].id}' (0..{lane_len:g} m)"
+                               f"{hint}")
     if pos < vt.length:  # valid in SUMO: it departs with its back before the lane's start
         warnings.warn(f"{f}: learner '{vid}' departs at {pos:g} m, less than its length {vt.length:g} m: its back starts "
                       f"off the road before lane '{lanes[lane].id}' (its centre is placed at "

@@ -80,7 +80,12 @@ def report(sc: Scenario) -> str:
                      f"lane {lane.id} (index {spec.depart_lane}), departPos {spec.depart_pos:g} m, "
                      f"route {' '.join(spec.route_edges)} ({route_len:.2f} m)")
     if "merger" not in rs.values():
-        lines.append("  no learner starts behind a blocker: success is reaching the time limit with no collision")
+        if sc.blocker_ids:
+            lines.append(f"  warning: blocker {', '.join(sc.blocker_ids)} has no learner behind it in its lane, so no robot "
+                         "has to change lanes: success is only reaching the time limit with no collision; put a learner "
+                         "behind it (same edge and departLane, a smaller departPos)")
+        else:
+            lines.append("  no learner starts behind a blocker: success is reaching the time limit with no collision")
     lines.append("SUMO's vehicles, flows and trips:")
     lines.extend(traffic(sc) or ["  none"])
     forced = sc.sumo_args(seed=0)[2:]  # after "-c FILE"

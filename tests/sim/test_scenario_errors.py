@@ -178,3 +178,31 @@ def test_process_stays_usable_after_bad_inputs(tmp_path, cosim_factory):
     learners = cs.reset(seed=0)
     assert sorted(learners) == ["learner_0", "learner_1", "learner_2"]
     assert cs.step({v: (0.1, 0.0) for v in learners})["learner_0"].speed > 0.05
+
+
+# -- what scenario check explains --------------------------------------------------------------------
+
+
+def test_a_negative_depart_pos_is_read_as_sumo_reads_it_and_said_out_loud(tmp_path, nets):
+    from hero_sumo.sim.scenario import ScenarioWarning
+
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER.replace('departPos="1.0"', 'departPos="-1"'))
+    with pytest.warns(ScenarioWarning, match=r"departPos -1 counts from the end of lane .*: it departs at 9 m of 10 m"):
+        sc = Scenario.load(cfg)
+    assert sc.learners[0].depart_pos == pytest.approx(9.0)
+
+
+def test_a_depart_pos_past_the_lane_end_points_at_the_junction_radius(tmp_path, nets):
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER.replace('departPos="1.0"', 'departPos="12"'))
+    e = _expect(cfg.name.replace(".sumocfg", ".rou.xml"), lambda: Scenario.load(cfg))
+    assert "outside lane" in e.reason and "--default.junctions.radius 0.1" in e.reason
+
+
+def test_scenario_check_warns_of_a_blocker_with_no_learner_behind_it(tmp_path, nets):
+    from hero_sumo.task.roles import report
+
+    vehicles = (LEARNER.replace('departPos="1.0"', 'departPos="6.0"') +
+                '<vehicle id="slow" type="plodder" route="r" depart="0" departLane="0" departPos="3.0"/>')
+    sc = Scenario.load(write_scenario(tmp_path, nets["straight"], vehicles))
+    assert sc.blocker_ids == ["slow"]
+    assert "warning: blocker slow has no learner behind it in its lane" in report(sc)
