@@ -158,6 +158,29 @@ def test_actor_sees_the_opponent_models_predictions_and_no_true_options():
     assert torch.equal(seen["x"][..., 4:], torch.zeros(3, 5, 8))  # hero-noom: no predictions at all
 
 
+def test_the_paper_target_is_one_critic_call_per_sample_on_the_models_probabilities(monkeypatch):
+    """target="probabilities": V(s') = Σ_o' π(o'|s') Q'(s', o', π̂(s')), the critic called once on
+    (n, B) rows whatever the number of robots; "expectation" enumerates the 4^(N-1) joint options."""
+    torch.manual_seed(0)
+    for n in (3, 5):
+        hero = Hero([f"x{i}" for i in range(n)], obs_dim=6, cfg=HeroConfig(), seed=0)
+        t = {"next_obs": torch.randn(n, 9, 6)}
+        rows = []
+        real = hero.critic_target.forward
+        monkeypatch.setattr(hero.critic_target, "forward", lambda o, x: rows.append(o.shape[:2]) or real(o, x))
+        monkeypatch.setattr(hero.critic_target, "expected", lambda *a: pytest.fail("enumerated the joint options"))
+        v = hero.next_value(t)
+        p = hero.opp_probs(t["next_obs"])
+        want = (hero.policy(t["next_obs"], p) * real(t["next_obs"], p.flatten(2))).sum(-1)
+        assert rows == [(n, 9)] and torch.allclose(v, want)
+        monkeypatch.undo()
+        hero.cfg.target = "expectation"
+        assert torch.allclose(hero.next_value(t), expected_next_value_all(hero.critic_target, hero.policy(t["next_obs"], p),
+                                                                          p, t["next_obs"]), atol=1e-5)
+    with pytest.raises(ValueError, match="target must be"):
+        HeroConfig(target="sample")
+
+
 def test_the_critics_shortcuts_equal_evaluating_every_joint_option():
     """forward_combos (the first layer split) and expected (the last layer after the mixture)
     give what the plain critic gives on every joint option of the others."""
@@ -225,11 +248,14 @@ class _OneAgentHero:
         self.step("opp", self.opp, nll - cfg.opp_entropy * (-(logp.exp() * logp).sum(-1).mean()))
         with torch.no_grad():
             pi_next, p = self.policy(t["next_obs"]), self.probs(t["next_obs"])
-            v = torch.zeros(len(pi_next))
-            for combo in itertools.product(range(4), repeat=self.m):  # the expectation, joint option by joint option
-                w = torch.stack([p[:, j, c] for j, c in enumerate(combo)], 1).prod(1)
-                oth = torch.nn.functional.one_hot(torch.tensor(combo), 4).float().flatten().expand(len(w), -1)
-                v += w * (pi_next * self.critic_t(torch.cat([t["next_obs"], oth], -1))).sum(-1)
+            if cfg.target == "probabilities":  # the paper's: the model's probabilities are Q's input for o_-i
+                v = (pi_next * self.critic_t(torch.cat([t["next_obs"], p.flatten(1)], -1))).sum(-1)
+            else:
+                v = torch.zeros(len(pi_next))
+                for combo in itertools.product(range(4), repeat=self.m):  # the expectation, joint option by joint option
+                    w = torch.stack([p[:, j, c] for j, c in enumerate(combo)], 1).prod(1)
+                    oth = torch.nn.functional.one_hot(torch.tensor(combo), 4).float().flatten().expand(len(w), -1)
+                    v += w * (pi_next * self.critic_t(torch.cat([t["next_obs"], oth], -1))).sum(-1)
             y = t["ret"] + cfg.gamma ** t["k"] * (1 - t["done"]) * v
         q_all = self.critic(torch.cat([t["obs"], t["others"]], -1))
         critic_loss = ((q_all.gather(-1, t["option"][:, None]).squeeze(-1) - y) ** 2).mean()
@@ -241,12 +267,13 @@ class _OneAgentHero:
         return {"opp_loss": nll.item(), "critic_loss": critic_loss.item(), "actor_loss": actor_loss.item()}
 
 
-def test_batched_update_gives_the_losses_and_weights_of_separate_agents():
+@pytest.mark.parametrize("target", ["probabilities", "expectation"])
+def test_batched_update_gives_the_losses_and_weights_of_separate_agents(target):
     from hero_sumo.learn.networks import member_state
 
     torch.manual_seed(0)
     n, b, d = 3, 64, 7
-    hero = Hero([f"x{i}" for i in range(n)], obs_dim=d, cfg=HeroConfig(grad_clip=0.05), seed=0)  # clipping active
+    hero = Hero([f"x{i}" for i in range(n)], obs_dim=d, cfg=HeroConfig(grad_clip=0.05, target=target), seed=0)  # clipping active
     rng = np.random.default_rng(1)
     t = _batch(n, b, d, n - 1, obs=rng.normal(size=(n, b, d)).astype(np.float32),
                next_obs=rng.normal(size=(n, b, d)).astype(np.float32), ret=rng.normal(size=(n, b)).astype(np.float32),

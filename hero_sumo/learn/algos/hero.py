@@ -8,10 +8,13 @@ Each agent i keeps, on its own observation s = s_h^i (lidar, speed, lane, the ot
 
 Transitions are option-level (SMDP), written when agent i's own option ends:
   (s, o_i, o_-i, R = Σ_{j<k} γ^j r_j, s', k, d),  target  y = R + γ^k (1 - d) V(s'),
-  V(s') = Σ_{o'_i} π_i(o'_i | s', π̂(s')) Σ_{o'_-i} Π_j π̂_j(o'_j | s') Q'_i(s', o'_i, o'_-i)
-— the expectation over the opponent model taken exactly over the joint options of the others
-(4^(N-1) of them; beyond ``exact_max`` the probabilities are fed to the critic instead, as the
-paper describes). d is 1 only for a termination (collision, off road, task done), never a time limit.
+  V(s') = Σ_{o'_i} π_i(o'_i | s', π̂(s')) Q'_i(s', o'_i, π̂(o_-i | s'))
+— the opponent model's probabilities for the others go into Q' as its input for o_-i, "rather than
+sampling" (paper §IV-B): one critic call per sample, whatever the number of robots. The variant
+``target="expectation"`` takes instead the exact expectation over the others' joint options,
+Σ_{o'_-i} Π_j π̂_j(o'_j | s') Q'_i(s', o'_i, o'_-i) (4^(N-1) critic rows per sample; beyond
+``exact_max`` the probabilities again). d is 1 only for a termination (collision, off road, task
+done), never a time limit.
 The actor follows the policy gradient with the critic (paper eq. for ∇J), in its all-option form
 Σ_o π(o|s) Q(s, o, o_-i) (the same expectation with lower variance), plus an entropy bonus.
 
@@ -80,13 +83,21 @@ class HeroConfig:
     # option, or for an agent deciding at s' the one that just ended) or "running" (only the options
     # still running at s'; zeros for an agent deciding there: the hero-noom runs of before that fix)
     others_at_next: str = "last_seen"
-    exact_max: int = 256  # enumerate joint opponent options up to this many
+    # the TD target's use of the model: "probabilities", the paper's: π̂(o_-i | s') goes into Q' as its
+    # input for o_-i ("rather than sampling", §IV-B), one critic call per sample whatever the number of
+    # robots; "expectation", a variant: the exact expectation over every joint option of the others,
+    # Σ_{o_-i} Π_j π̂_j(o_j | s') Q'(s', o', o_-i), 4^(N-1) critic rows per sample (the committed series
+    # before this default were trained with it)
+    target: str = "probabilities"
+    exact_max: int = 256  # "expectation": enumerate joint options up to this many, beyond it the probabilities
     lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
     imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
 
     def __post_init__(self):
         if self.others_at_next not in ("last_seen", "running"):
             raise ValueError(f"others_at_next must be 'last_seen' or 'running', got {self.others_at_next!r}")
+        if self.target not in ("probabilities", "expectation"):
+            raise ValueError(f"target must be 'probabilities' (the paper's) or 'expectation', got {self.target!r}")
 
 
 def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:
@@ -274,6 +285,20 @@ class Hero(Learner):
         return loss.mean().item()
 
     # -- learning --------------------------------------------------------------------------------------
+    @torch.no_grad()
+    def next_value(self, t: dict[str, torch.Tensor]) -> torch.Tensor:
+        """V(s') of the TD target, (n, B): Σ_o' π(o'|s', π̂(s')) Q'(s', o', x) with x the model's
+        probabilities π̂(o_-i | s') (the paper's), the exact expectation over the joint options
+        (``target="expectation"``), or, without the model in the target, the others' options as
+        last observed."""
+        in_actor, in_target = self.uses_model
+        opp_next = self.opp_probs(t["next_obs"]) if in_actor or in_target else None
+        pi_next = self.policy(t["next_obs"], opp_next)
+        if in_target and self.cfg.target == "expectation" and N_OPTIONS**self.m <= self.cfg.exact_max:
+            return expected_next_value_all(self.critic_target, pi_next, opp_next, t["next_obs"])
+        others_next = opp_next.flatten(2) if in_target else t["next_others"]
+        return (pi_next * self.critic_target(t["next_obs"], others_next)).sum(-1)
+
     def update(self) -> dict[str, float]:
         """One update of every agent that holds ``learning_starts`` transitions (the others wait,
         as separate learners would)."""
@@ -310,16 +335,9 @@ class Hero(Learner):
             self.opp_opt.step(opp_active)
             acc = (logits.argmax(-1) == seen).float().mean((1, 2))
             out.update(opp_loss=nll[opp_active].mean().item(), opp_acc=acc[opp_active].mean().item())
-        # critic: SMDP target with γ^k, expectation over the opponent model
+        # critic: SMDP target with γ^k; the opponent model's probabilities for o_-i (or its exact expectation)
         with torch.no_grad():
-            opp_next = self.opp_probs(t["next_obs"]) if in_actor or in_target else None
-            pi_next = self.policy(t["next_obs"], opp_next)
-            if in_target and N_OPTIONS**self.m <= cfg.exact_max:
-                v_next = expected_next_value_all(self.critic_target, pi_next, opp_next, t["next_obs"])
-            else:  # the others' options as last observed (ablation), or the probabilities as input
-                others_next = opp_next.flatten(2) if in_target else t["next_others"]
-                v_next = (pi_next * self.critic_target(t["next_obs"], others_next)).sum(-1)
-            y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * v_next
+            y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * self.next_value(t)
         q_all = self.critic(t["obs"], t["others"])
         q = q_all.gather(-1, t["option"].long()[..., None]).squeeze(-1)
         critic_loss = ((q - y) ** 2).mean(1)  # (n,)
