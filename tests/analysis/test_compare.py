@@ -84,11 +84,23 @@ def test_compare_writes_the_summary_a_reviewer_asks_for(tmp_path):
     # of the 25 pairs (ties half): 1.0 and 1.0 beat all 5, 0.95 all 5, 0.9 four and ties one, 0.3 one
     assert summary["prob_improvement"]["hero>idqn"]["p"] == pytest.approx((5 + 5 + 5 + 4.5 + 1) / 25)
     assert set(summary["prob_improvement"]) == {"hero>idqn", "hero>rule"}
-    for name in ("table.md", "comparison.png", "profiles.png", "curves.png"):
-        assert (out / name).stat().st_size > 0
+    import cv2
+
+    for name in ("comparison.png", "profiles.png", "curves.png"):  # real pictures, not empty files
+        img = cv2.imread(str(out / name))
+        assert img is not None and img.shape[0] > 200 and img.shape[1] > 400 and img.std() > 10, name
     table = (out / "table.md").read_text()
-    assert "| hero | 5 | 0.95 [" in table  # the IQM of 5 runs: the middle 3 and "| rule | 2 skill sets |" in table
-    assert summary == json.loads((out / "summary.json").read_text())
+    assert "| hero | 5 | 0.95 [" in table  # the IQM of 5 runs: the mean of the middle 3 (0.95, 1.0, 0.9)
+    assert "| rule | 2 skill sets |" in table and "| idqn | 5 |" in table
+    # a second compare over the same runs writes the same summary (every bootstrap seeded)
+    import shutil
+
+    shutil.copytree(out / "skills", tmp_path / "again" / "skills")
+    again = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *map(str, runs), "--out", str(tmp_path / "again"),
+                            "--tuning", str(tuning)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    second = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert second["algos"]["hero"] == hero and second["prob_improvement"] == summary["prob_improvement"]
 
 
 def test_compare_rewrites_only_the_readme_block_and_refuses_a_readme_without_markers(tmp_path):

@@ -132,7 +132,9 @@ def _weights_moved(run_dir, algo):
 
 
 @pytest.mark.parametrize("algo", ["hero-noom-actor", "hero-noom-target", "idqn", "coma", "maddpg", "maac"])
-def test_each_algorithm_learns_on_its_smoke_preset(tiny_skills, tmp_path, algo):
+def test_each_algorithm_trains_moves_its_weights_and_evaluates_on_its_smoke_preset(tiny_skills, tmp_path, algo):
+    """The smoke preset is far too short to learn the task: this checks the whole path of every
+    algorithm (updates with finite losses that move every network, checkpoints, the evaluation)."""
     run_dir = tmp_path / algo
     out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo, "--skills", str(tiny_skills),
                 "--run-dir", str(run_dir), "--no-progress"])
@@ -179,17 +181,20 @@ def test_a_run_killed_at_any_moment_resumes_to_the_rows_of_an_uninterrupted_run(
     deadline = time.time() + 300
     while time.time() < deadline and not (run_dir / "checkpoints" / "resume.pt").exists():
         time.sleep(0.05)
-    rows_at_kill = len(_episode_rows(run_dir)) if (run_dir / "metrics.csv").exists() else 0
+    assert (run_dir / "checkpoints" / "resume.pt").exists(), "the run never wrote a resumable checkpoint"
+    assert proc.poll() is None, "the run ended before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)  # the workers and the validation process die with it
     proc.wait()
-    assert (run_dir / "checkpoints" / "last.pt").exists()
+    assert proc.returncode == -signal.SIGKILL
+    rows_at_kill = sum(r["stage"] == "option" for r in _episode_rows(run_dir))  # counted after the kill
+    assert (run_dir / "checkpoints" / "last.pt").exists() and not (run_dir / "eval.json").exists()
     out = _run(base[2:] + ["--run-dir", str(run_dir), "--resume"])
     assert out.returncode == 0, out.stderr[-3000:]
     resumed, uninterrupted = _episode_rows(run_dir), _episode_rows(whole)
     assert [int(r["episode"]) for r in resumed if r["stage"] == "option"] == list(range(1, 9))
     assert resumed == uninterrupted  # rewards, losses, everything: bit-identical
     assert _episode_rows(run_dir, "validation.csv") == _episode_rows(whole, "validation.csv")
-    assert rows_at_kill < len(resumed)  # it was stopped before the end
+    assert rows_at_kill < 8  # it was stopped before the end, and the resume wrote the rest
 
 
 def test_starting_over_an_existing_run_is_refused(smoke_run):
@@ -228,7 +233,7 @@ def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tiny
     monkeypatch.setattr(Hero, "update", poisoned)
     cfg = trainer.make_config(str(MERGE), "smoke", episodes=20, skills_file=str(tiny_skills), workers=0)
     run_dir = tmp_path / "nan"
-    with pytest.raises(NonFiniteLoss, match=r"critic_loss.*|episode (\d+)") as err:
+    with pytest.raises(NonFiniteLoss, match=r"non-finite loss in hero update \(episode \d+\): \{'critic_loss': nan\}") as err:
         trainer.train(cfg, run_dir, progress=False)
     import re
 

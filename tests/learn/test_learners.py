@@ -167,7 +167,7 @@ def test_the_paper_target_is_one_critic_call_per_sample_on_the_models_probabilit
         t = {"next_obs": torch.randn(n, 9, 6)}
         rows = []
         real = hero.critic_target.forward
-        monkeypatch.setattr(hero.critic_target, "forward", lambda o, x: rows.append(o.shape[:2]) or real(o, x))
+        monkeypatch.setattr(hero.critic_target, "forward", lambda o, x, rows=rows, real=real: rows.append(o.shape[:2]) or real(o, x))
         monkeypatch.setattr(hero.critic_target, "expected", lambda *a: pytest.fail("enumerated the joint options"))
         v = hero.next_value(t)
         p = hero.opp_probs(t["next_obs"])
@@ -343,7 +343,11 @@ def test_straight_through_gumbel_gives_one_hots_forward_and_gradients_back():
     sample = gumbel_softmax_st(logits)
     assert torch.all(sample.sum(-1) == 1) and set(sample.unique().tolist()) == {0.0, 1.0}
     (sample * torch.arange(4.0)).sum().backward()
-    assert logits.grad is not None and logits.grad.abs().sum() > 0
+    # straight through: the gradient is a softmax's, s_j (v_j - s.v) for the soft sample s: every row sums
+    # to zero, pushes up the most valued option and down the least (a hard argmax would pass nothing back)
+    g = logits.grad
+    assert torch.allclose(g.sum(-1), torch.zeros(64), atol=1e-6)
+    assert torch.all(g[:, 3] > 0) and torch.all(g[:, 0] < 0)
 
 
 def test_maac_attention_shapes_and_shared_gradient_scaling():
@@ -386,7 +390,13 @@ def test_maac_target_keeps_rewards_unscaled_and_weighs_entropy_by_one_over_rewar
     expected = 2.0 + 0.25 * (6.0 - np.log(0.25) / 10.0)
     assert y[0].tolist() == pytest.approx([expected] * 4, rel=1e-5)
     assert y[1].tolist() == pytest.approx([2.0] * 4)  # termination: the reward alone, unscaled
-    assert m.update()["critic_loss"] >= 0  # and the update runs on it
+    # the update's critic loss is the squared error against that target (all transitions alike here)
+    b = m.buffer.sample(4, m.rng)
+    obs, acts = b["all_obs"].reshape(2, 4, 2, 3), m.onehot(b["joint"])
+    with torch.no_grad():
+        q = m.critic.own(obs, acts).gather(-1, b["option"][..., None]).squeeze(-1)
+    want = ((q - m.target(b)) ** 2).mean(1).mean().item()
+    assert m.update()["critic_loss"] == pytest.approx(want, rel=1e-5) and want > 1.0
 
 
 def test_greedy_skills_in_numpy_are_the_torch_policy():

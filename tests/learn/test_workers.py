@@ -77,11 +77,12 @@ def test_a_hung_worker_is_given_up_after_the_timeout(tiny_skills):
     collector.faults[1] = {"hang_after": 1}  # hangs after its first option-level step
     try:
         collector.start(learner, 1)
+        assert collector.workers[0].started.wait(120)  # its start (imports, SUMO, Bullet) is not what is timed
         t0 = time.perf_counter()
         hung, _ = collector.next_episode(learner, 1)
         waited = time.perf_counter() - t0
         assert hung["worker_failed"] and collector.restarts == 1
-        assert waited < 60  # bounded by the timeout (plus starting the replacement), not forever
+        assert 5.0 <= waited < 15.0  # the 5 s timeout after its last word (one step), not forever
         assert collector.next_episode(learner, 2)[0]["length"] > 0  # training goes on
     finally:
         collector.close()
@@ -117,10 +118,22 @@ def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
     try:
         collector.start(learner, 1)
         episodes = [collector.next_episode(learner, e)[0] for e in (1, 2, 3)]
-        assert all(e["length"] > 0 for e in episodes)
-        assert count.stored > 0
     finally:
         collector.close()
+    # the same episodes, and the same records reaching the learner, as the worker processes give
+    from hero_sumo.learn.run.workers import RolloutCollector
+
+    reference = _learner(cfg)
+    ref_count = _Counting(reference)
+    procs = RolloutCollector(cfg, tiny_skills, n_workers=2)
+    try:
+        procs.start(reference, 1)
+        want = [procs.next_episode(reference, e)[0] for e in (1, 2, 3)]
+    finally:
+        procs.close()
+    assert all(e["length"] > 0 for e in episodes)
+    assert [(e["length"], e["reward"]) for e in episodes] == [(e["length"], e["reward"]) for e in want]
+    assert count.stored == ref_count.stored > 0
 
 
 @pytest.mark.slow

@@ -223,10 +223,15 @@ def test_a_bad_scenario_only_sumo_refuses_is_the_same_scenario_error_in_a_child_
     first.reset(seed=0)  # this one holds the process's libsumo
     second = hero_sumo.parallel_env(twins, level="option", seed=0)
     try:
-        assert type(second.unwrapped) is type(first.unwrapped)
         with pytest.raises(ScenarioError) as err:  # SUMO cannot insert two robots at one place
             second.reset(seed=0)
         assert Path(err.value.path).name == "s.rou.xml" and "m" in err.value.reason
+        # the error came from the child process that runs the second env's SUMO, not from this one's libsumo
+        import os
+
+        sumo_first, sumo_second = first.unwrapped.cosim.sumo, second.unwrapped.cosim.sumo
+        assert sumo_first.in_process and not sumo_second.in_process
+        assert sumo_second._impl._proc.pid != os.getpid()
         obs, _ = first.reset(seed=1)  # the first env is still usable
         assert sorted(obs) == ["learner_0", "learner_1", "learner_2"]
     finally:
