@@ -23,9 +23,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def rss_mb() -> float:
-    """This process's resident set size (Linux /proc; the peak from getrusage elsewhere)."""
-    status = Path("/proc/self/status")
+def rss_mb(pid: int | str = "self") -> float:
+    """A process's resident set size (Linux /proc; this process's peak from getrusage elsewhere)."""
+    status = Path(f"/proc/{pid}/status")
     if status.exists():
         for line in status.read_text().splitlines():
             if line.startswith("VmRSS:"):
@@ -44,6 +44,10 @@ def main(argv=None) -> int:
     p.add_argument("--every", type=int, default=50)
     p.add_argument("--warmup", type=int, default=100)
     p.add_argument("--limit-mb", type=float, default=50.0)
+    p.add_argument("--child-sumo", action="store_true",
+                   help="keep another env open first, so the measured env's SUMO runs in a child process (its memory "
+                        "is measured with this process's)")
+    p.add_argument("--leak-mb", type=float, default=0.0, help="a leak on purpose, MB an episode (to check the check)")
     p.add_argument("--json", action="store_true", help="only the JSON line")
     args = p.parse_args(argv)
 
@@ -55,11 +59,22 @@ def main(argv=None) -> int:
     from hero_sumo.learn.skills import load_skills
     from hero_sumo.task.controllers import RulePolicy
 
+    holder = None
+    if args.child_sumo:  # this one holds the process's libsumo
+        holder = hero_sumo.parallel_env(args.scenario, level="option", seed=0, camera_size=32)
+        holder.reset(seed=0)
     env = hero_sumo.parallel_env(args.scenario, level="option", seed=0, camera_size=32, time_limit=args.time_limit,
                                  skills=LearnedSkills(load_skills(args.skills)))
+    env.reset(seed=0)
+    sumo = env.unwrapped.cosim.sumo
+    child = None if sumo.in_process else sumo._impl._proc.pid
+
+    def resident() -> float:
+        return rss_mb() + (rss_mb(child) if child is not None else 0.0)
+
     policy = RulePolicy()
     proxies = 0  # SUMO vehicles that got a Bullet proxy: the spawn / remove path under test
-    curve, t0 = [], time.perf_counter()
+    curve, t0, leaked = [], time.perf_counter(), []
     warm = min(args.warmup, args.episodes)
     for ep in range(1, args.episodes + 1):
         env.reset(seed=ep)
@@ -68,15 +83,25 @@ def main(argv=None) -> int:
             env.step(policy(env))
             seen.update(env.unwrapped.cosim.world.proxies)
         proxies += len(seen)
+        if args.leak_mb:  # fresh pages (malloc would first reuse the free heap SUMO's reloads leave), written: resident
+            import mmap
+
+            block = mmap.mmap(-1, int(args.leak_mb * 2**20))
+            block.write(b"x" * len(block))
+            leaked.append(block)
         if ep % args.every == 0 or ep in (1, warm, args.episodes):
-            curve.append([ep, round(rss_mb(), 1)])
+            curve.append([ep, round(resident(), 1)])
             if not args.json:
                 print(f"episode {ep:5d}  rss {curve[-1][1]:8.1f} MB  ({time.perf_counter() - t0:.0f} s)", flush=True)
     env.close()
+    if holder is not None:
+        holder.close()
     at_warm = next(mb for ep, mb in curve if ep == warm)
     growth = curve[-1][1] - at_warm
+    per_episode = growth / max(args.episodes - warm, 1)
     print(json.dumps({"episodes": args.episodes, "scenario": args.scenario, "curve": curve, "warmup": warm,
-                      "growth_after_warmup_mb": round(growth, 1), "limit_mb": args.limit_mb, "proxies_spawned": proxies,
+                      "growth_after_warmup_mb": round(growth, 1), "growth_per_episode_mb": round(per_episode, 3),
+                      "limit_mb": args.limit_mb, "proxies_spawned": proxies, "child_sumo": child is not None,
                       "ok": growth < args.limit_mb, "seconds": round(time.perf_counter() - t0, 1)}))
     return 0
 

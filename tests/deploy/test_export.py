@@ -154,3 +154,41 @@ def test_the_controller_drives_the_cosimulation_as_the_trained_run_does(exported
 
 def cfg_agents(out):
     return json.loads((out / "controller.json").read_text())["learners"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["hero-noom", "idqn", "coma", "maddpg", "maac", "mappo"])
+def test_every_algorithms_export_chooses_the_options_its_torch_policy_chooses(tiny_skills, tmp_path, algo):
+    """Export parity beyond HERO: on recorded observations, the ONNX high level's greedy option is the
+    learner's own greedy choice (``act(..., explore=False)``) for every robot."""
+    import onnxruntime as ort
+
+    import hero_sumo
+
+    run, onnx_dir = tmp_path / "run", tmp_path / "onnx"
+    out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo,
+                          "--skills", str(tiny_skills), "--episodes", "4", "--eval-episodes", "1", "--run-dir", str(run),
+                          "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.export", str(run), "--out", str(onnx_dir)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    cfg, learner, _ = _learner_and_skills(run)
+    spec = json.loads((onnx_dir / "controller.json").read_text())
+    assert spec["algo"] == algo
+    env = hero_sumo.parallel_env(MERGE, level="option", seed=3, camera_size=32)
+    obs, _ = env.reset(seed=3)
+    recorded, rng = [], np.random.default_rng(0)
+    while len(recorded) < 10:
+        recorded.append(obs)
+        obs, *_ = env.step({a: int(rng.integers(4)) for a in env.agents if env.unwrapped.needs_decision(a)})
+        if not env.agents:
+            obs, _ = env.reset(seed=4)
+    env.close()
+    agents = spec["learners"]
+    sessions = {a: ort.InferenceSession(str(onnx_dir / spec["high_level"][a])) for a in agents}
+    for o in recorded:
+        want = learner.act({a: learner.featurize(o[a]) for a in agents}, agents, explore=False)
+        for a in agents:
+            feed = {"lidar": o[a]["lidar"][None], "speed": np.clip(o[a]["speed"], -1, 1)[None], "lane": o[a]["lane"][None]}
+            assert int(np.argmax(sessions[a].run(None, feed)[0][0])) == want[a], (algo, a)
