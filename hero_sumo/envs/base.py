@@ -110,6 +110,10 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
         """Whether ``agent`` chooses an option this step (only ever at the option level)."""
         return False
 
+    def role(self, agent: str) -> str:
+        """"merger" (it starts behind the blocker and must change lanes) or "partner"."""
+        return "merger" if agent == self.merger else "partner"
+
     def _lane_space(self) -> spaces.Box:
         return spaces.Box(0.0, 1.0, (self.n_lanes,), np.float32)
 
@@ -192,6 +196,8 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
             heading = me.lane_heading if math.isfinite(me.lane_heading) else me.yaw
             progress = (me.x - before[a][0]) * math.cos(heading) + (me.y - before[a][1]) * math.sin(heading)
             o = opt.update(self.option_states[a], me.lane_index, me.lane_offset, opt.heading_error(me.yaw, me.lane_heading), self.option_cfg)
+            if o.option == Option.LANE_CHANGE and o.outcome in ("success", "fail"):
+                self.stats.add_lane_change_outcome(self.role(a), o.outcome)
             team = team_reward_terms(progress, collided, succeeded, self.dt, rc, off_road=off_road)
             skill = intrinsic_reward_terms(o.option, o.outcome, progress, me.lane_offset, me.lane_width, self.dt, rc)
             r_h[a], r_l[a] = team_reward(team, rc), intrinsic_reward(o.option, skill, rc)

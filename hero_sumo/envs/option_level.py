@@ -45,6 +45,7 @@ class OptionLevelEnv(HeroParallelEnv):
                 if a not in actions:
                     raise KeyError(f"agent {a!r} must choose an option this step (infos[{a!r}]['needs_decision'] is True)")
                 self.option_states[a] = self._begin(a, Option(int(actions[a])))
+                self.stats.add_decision(self.role(a), Option(int(actions[a])))
         total = {a: 0.0 for a in self.agents}
         per_step = {a: [] for a in self.agents}  # r_h of every elapsed control step (for SMDP discounting)
         terms_sum = {a: {} for a in self.agents}

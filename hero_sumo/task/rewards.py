@@ -82,6 +82,8 @@ class EpisodeStats:
     in r_h), so the three rates add up to at most 1.
     """
 
+    ROLES = ("merger", "partner")
+
     def __init__(self):
         self.reward = 0.0
         self.collision = False
@@ -90,6 +92,25 @@ class EpisodeStats:
         self._speed_sum = 0.0
         self._speed_n = 0
         self.length = 0
+        # per role, the options chosen and the lane changes' outcomes: whether a run's merger still
+        # tries the lane change shows in metrics.csv without loading a checkpoint
+        self.choices = {r: [0] * len(Option) for r in self.ROLES}
+        self.lane_changes = {r: {"success": 0, "fail": 0} for r in self.ROLES}
+
+    def add_decision(self, role: str, option: Option) -> None:
+        self.choices[role][int(option)] += 1
+
+    def add_lane_change_outcome(self, role: str, outcome: str) -> None:
+        self.lane_changes[role][outcome] += 1
+
+    def role_summary(self) -> dict:
+        """``{role}_{option}`` counts of the options chosen and ``{role}_lc_success`` / ``_lc_fail``
+        (a lane change cut short by the episode's end has neither)."""
+        out = {}
+        for r in self.ROLES:
+            out.update({f"{r}_{o.name.lower()}": self.choices[r][int(o)] for o in Option})
+            out.update({f"{r}_lc_{k}": v for k, v in self.lane_changes[r].items()})
+        return out
 
     def add_step(self, rewards: dict[str, float], speeds: list[float], collided: bool, off_road: bool) -> None:
         self.reward += float(np.mean(list(rewards.values()))) if rewards else 0.0
@@ -107,6 +128,7 @@ class EpisodeStats:
             "mean_speed": self._speed_sum / max(self._speed_n, 1),
             "length": self.length,
             "off_road": self.off_road and not self.collision,
+            **self.role_summary(),
         }
 
 

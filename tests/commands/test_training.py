@@ -53,6 +53,12 @@ def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
     assert len(keys) == len(set(keys))  # one row per episode of each stage
     assert "skills" in {s for s, _ in keys} and [e for s, e in keys if s == "option"] == [1, 2, 3, 4]
     assert all(r["reward"] != "" and r["length"] != "" for r in rows if r["stage"] == "option")
+    # the role diagnostics: every stage-2 row counts the merger's and the partners' choices
+    names = ("keep_lane", "slow_down", "accelerate", "lane_change")
+    for r in (r for r in rows if r["stage"] == "option"):
+        merger, partner = (sum(int(r[f"{role}_{n}"]) for n in names) for role in ("merger", "partner"))
+        assert merger >= 1 and partner >= 2, r  # the merger and both partners decided at the start at least
+        assert int(r["merger_lc_success"]) + int(r["merger_lc_fail"]) <= int(r["merger_lane_change"])
     val = [(r["stage"], int(r["episode"])) for r in _rows(smoke_run, "validation.csv")]
     assert ("option", 2) in val and ("option", 4) in val  # every val_every=2 episodes, in its own file
     selection = json.loads((smoke_run / "skills_selection.json").read_text())

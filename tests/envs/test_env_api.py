@@ -194,3 +194,23 @@ def test_pettingzoo_render_test_passes_headless_with_one_warning_for_human_mode(
     assert len(shown) == 1 and issubclass(shown[0].category, RuntimeWarning)
     # render_test made one env to read the modes, then one per mode (it checked the rgb_array frames)
     assert [e.unwrapped.render_mode for e in made] == ["human", "rgb_array", "human"]
+
+
+def test_the_episode_counts_each_roles_options_and_the_mergers_lane_change_outcomes():
+    from hero_sumo.task.controllers import RulePolicy
+
+    env = hero_sumo.parallel_env(MERGE, level="option", seed=0)
+    env.reset(seed=0)
+    policy, decisions = RulePolicy(), {"merger": [0, 0, 0, 0], "partner": [0, 0, 0, 0]}
+    while env.agents:
+        actions = policy(env)
+        for a, o in actions.items():
+            decisions[env.unwrapped.role(a)][int(o)] += 1
+        _, _, _, _, infos = env.step(actions)
+    env.close()
+    ep = infos["learner_0"]["episode"]
+    names = ("keep_lane", "slow_down", "accelerate", "lane_change")
+    for role in ("merger", "partner"):
+        assert [ep[f"{role}_{n}"] for n in names] == decisions[role]  # every decision counted, by role
+    assert ep["success"] and ep["merger_lane_change"] >= 1 and ep["merger_lc_success"] == 1  # the merge is its lane change
+    assert ep["merger_lc_fail"] + ep["merger_lc_success"] <= ep["merger_lane_change"]

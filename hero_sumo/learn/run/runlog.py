@@ -15,15 +15,21 @@ import numpy as np
 
 METRIC_FIELDS = ["stage", "episode", "reward", "collision", "success", "off_road", "mean_speed", "length", "time_s",
                  "worker_failed", "critic_loss", "actor_loss", "opp_loss", "opp_acc", "policy_entropy", "epsilon", "value_loss",
-                 "bc_loss", "alpha", "mean_abs_deviation", "lane_change_success", "lane_change_fail"]
+                 "bc_loss", "alpha", "mean_abs_deviation", "lane_change_success", "lane_change_fail",
+                 # per role: the options chosen in the episode and the lane changes' outcomes (EpisodeStats)
+                 *[f"{r}_{o}" for r in ("merger", "partner")
+                   for o in ("keep_lane", "slow_down", "accelerate", "lane_change", "lc_success", "lc_fail")]]
 VALIDATION_FIELDS = ["stage", "episode", "val_success", "val_collision", "val_off_road", "val_reward", "score", "best",
                      "time_s"]
 
 
 class _Csv:
     def __init__(self, path: Path, fields: list[str]):
-        self.path, self.fields = path, fields
         new = not path.exists()
+        if not new:  # a resumed run keeps the columns it was started with (rows stay aligned)
+            with open(path, newline="") as fh:
+                fields = next(csv.reader(fh), None) or fields
+        self.path, self.fields = path, fields
         self.fh = open(path, "a", newline="")
         self.writer = csv.DictWriter(self.fh, fieldnames=fields, extrasaction="ignore")
         if new:
@@ -91,6 +97,15 @@ def read_rows(path: Path, stage: str | None = None) -> list[dict]:
         return [r for r in csv.DictReader(fh) if stage is None or r["stage"] == stage]
 
 
+def _lane_change_rate(row: dict, role: str) -> float:
+    """The fraction of ``role``'s decisions in an episode that chose a lane change (NaN: no record)."""
+    try:
+        counts = [float(row[f"{role}_{o}"]) for o in ("keep_lane", "slow_down", "accelerate", "lane_change")]
+    except (KeyError, TypeError, ValueError):
+        return float("nan")
+    return counts[3] / sum(counts) if sum(counts) else float("nan")
+
+
 def plot_curves(run_dir) -> Path:
     """curves.png: success, collision, reward and opponent-model accuracy over stage-2 episodes
     (rolling mean of 25), with the greedy validations on the success panel."""
@@ -102,13 +117,16 @@ def plot_curves(run_dir) -> Path:
     run_dir = Path(run_dir)
     rows = read_rows(run_dir / "metrics.csv", "option")
     val = [(int(r["episode"]), float(r["val_success"])) for r in read_rows(run_dir / "validation.csv", "option")]
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.2))
+    fig, axes = plt.subplots(1, 5, figsize=(20, 3.2))
     if rows:
         ep = np.array([int(r["episode"]) for r in rows])
-        for ax, key, label in zip(axes, ["success", "collision", "reward", "opp_acc"],
-                                  ["merge success", "collision", "episode reward", "opponent-model accuracy"], strict=True):
+        for ax, key, label in zip(axes, ["success", "merger_lc_rate", "collision", "reward", "opp_acc"],
+                                  ["merge success", "the merger's lane-change rate (of its decisions)", "collision",
+                                   "episode reward", "opponent-model accuracy"], strict=True):
             if key in ("success", "collision"):
                 vals = np.array([1.0 if r[key] in ("True", "1", "1.0") else 0.0 for r in rows])
+            elif key == "merger_lc_rate":
+                vals = np.array([_lane_change_rate(r, "merger") for r in rows], dtype=float)
             else:
                 vals = np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows], dtype=float)
             w = min(25, len(vals))
