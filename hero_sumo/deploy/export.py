@@ -144,7 +144,7 @@ def _onnx(module: nn.Module, args: tuple, path: Path, inputs: list[str], outputs
 def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     """Write the run's high-level actors, its skills and controller.json into ``out``."""
     from hero_sumo.envs import make_config as env_config
-    from hero_sumo.learn.checkpoints import safe_load
+    from hero_sumo.learn.checkpoints import checkpoint_file, safe_load
     from hero_sumo.learn.features import obs_dim_of
     from hero_sumo.learn.run.config import load_run_config
     from hero_sumo.learn.run.rollout import make_learner
@@ -155,9 +155,7 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     run_dir, out = Path(run_dir), Path(out)
     if not (run_dir / "config.json").exists():
         raise FileNotFoundError(f"{run_dir}: not a run directory (no config.json)")
-    ckpt = run_dir / "checkpoints" / f"{checkpoint}.pt"
-    if not ckpt.exists():
-        raise FileNotFoundError(f"{ckpt}: no such checkpoint (train the run first, or pick --checkpoint last)")
+    ckpt = checkpoint_file(run_dir, checkpoint)  # best.pt, else the policy.pt a committed run keeps
     cfg = load_run_config(run_dir)
     ecfg = env_config(**cfg.env)
     if ecfg.observe_others:

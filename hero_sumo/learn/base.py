@@ -23,6 +23,7 @@ class Learner(abc.ABC):
 
     name: str = ""
     config_class: type | None = None
+    policy_keys: tuple[str, ...] = ()  # the modules greedy acting needs: what checkpoints/policy.pt holds
 
     def __init__(self, agents: list[str], obs_dim: int, cfg, seed: int):
         self.cfg, self.agents, self.obs_dim = cfg, list(agents), obs_dim
@@ -100,12 +101,20 @@ class Learner(abc.ABC):
             state["buffers"] = {k: b.state_dict() for k, b in self.buffers().items()}
         return state
 
+    def policy_state(self) -> dict:
+        """The greedy policy alone (``policy_keys``): a checkpoint of a few tens of KB that evaluation,
+        videos and the export load like a full one."""
+        mods = self.modules()
+        return {"modules": {k: mods[k].state_dict() for k in self.policy_keys if k in mods}, "steps": self.steps,
+                "episodes": self.episodes, "rng": self.rng.bit_generator.state, "policy_only": True}
+
     def load_state_dict(self, state: dict) -> None:
         if "modules" not in state:
             raise ValueError(f"this checkpoint holds no 'modules' (a {self.name or type(self).__name__} checkpoint of "
                              "hero_sumo before 0.2); train the run again with this version")
         saved = state["modules"]
-        missing = [k for k, m in self.modules().items() if k not in saved and not isinstance(m, torch.optim.Optimizer)]
+        needed = {k: m for k, m in self.modules().items() if not state.get("policy_only") or k in self.policy_keys}
+        missing = [k for k, m in needed.items() if k not in saved and not isinstance(m, torch.optim.Optimizer)]
         if missing:
             raise ValueError(f"the checkpoint has no {', '.join(missing)} for {self.name or type(self).__name__}: "
                              "it was written by another algorithm or configuration")

@@ -63,12 +63,13 @@ def safe_load(path):
 
 
 def checkpoint_file(run_dir, which: str = "best") -> Path:
-    """The run's ``best.pt`` (else ``last.pt``, for a run that never validated) or ``last.pt``; a
-    missing one names the checkpoints the run has and how to use them."""
+    """The run's ``best.pt`` (else ``policy.pt``, the best checkpoint's policy that committed runs keep,
+    else ``last.pt``, for a run that never validated) or ``last.pt``; a missing one names the
+    checkpoints the run has and how to use them."""
     ckpts = Path(run_dir) / "checkpoints"
     if which not in ("best", "last"):
         raise ValueError(f"checkpoint must be best or last, got {which!r}")
-    order = ["best.pt", "last.pt"] if which == "best" else ["last.pt"]
+    order = ["best.pt", "policy.pt", "last.pt"] if which == "best" else ["last.pt"]  # policy.pt: best's policy alone
     for name in order:
         if (ckpts / name).is_file():
             return ckpts / name

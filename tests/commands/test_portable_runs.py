@@ -75,3 +75,20 @@ def test_no_committed_file_carries_an_absolute_path_of_the_machine_that_wrote_it
         if f.suffix in (".json", ".csv", ".md") and f.is_file():
             found += [f"{f.relative_to(ROOT)}: {m}" for m in pattern.findall(f.read_text(errors="replace"))]
     assert found == []
+
+
+def test_a_run_keeps_its_evaluated_policy_small_and_it_evaluates_alone(smoke_run, tmp_path):
+    """checkpoints/policy.pt: the best checkpoint's greedy policy alone (what a committed series keeps
+    of every run): evaluated with nothing else, it gives the run's own evaluation."""
+    policy = smoke_run / "checkpoints" / "policy.pt"
+    assert policy.is_file() and policy.stat().st_size < 0.5 * (smoke_run / "checkpoints" / "best.pt").stat().st_size
+    run = tmp_path / "policy_only"
+    shutil.copytree(smoke_run, run)
+    for f in ("best.pt", "last.pt", "resume.pt"):
+        (run / "checkpoints" / f).unlink(missing_ok=True)
+    res = _evaluate(tmp_path, run, "--episodes", "3")
+    assert res.returncode == 0, res.stderr
+    alone, full = (json.loads((d / "eval.json").read_text()) for d in (run, smoke_run))
+    assert alone["checkpoint"] == "policy.pt"
+    for key in ("success_rate", "collision_rate", "off_road_rate", "mean_speed", "mean_episode_reward"):
+        assert alone[key] == full[key], key

@@ -49,6 +49,7 @@ def counterfactual_baseline(q_all: torch.Tensor, pi: torch.Tensor) -> torch.Tens
 
 class COMA(Learner):
     name = "coma"
+    policy_keys = ("actor",)
     config_class = COMAConfig
 
     def __init__(self, agents, obs_dim, cfg: COMAConfig, seed: int = 0):

@@ -198,6 +198,7 @@ class Hero(Learner):
     ``act``, ``store``, ``store_opponents``, ``update``, ``state_dict``/``load_state_dict``."""
 
     name = "hero"
+    policy_keys = ("actor", "opp")
     config_class = HeroConfig
 
     def __init__(self, agents: list[str], obs_dim: int, cfg: HeroConfig, seed: int = 0):

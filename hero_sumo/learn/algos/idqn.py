@@ -44,6 +44,7 @@ class IDQNConfig:
 
 class IDQN(Learner):
     name = "idqn"
+    policy_keys = ("q",)
     config_class = IDQNConfig
 
     def __init__(self, agents: list[str], obs_dim: int, cfg: IDQNConfig, seed: int = 0):

@@ -139,6 +139,7 @@ class AttentionCritic(nn.Module):
 
 class MAAC(Learner):
     name = "maac"
+    policy_keys = ("policies",)
     config_class = MAACConfig
 
     def __init__(self, agents, obs_dim, cfg: MAACConfig, seed: int = 0):

@@ -44,6 +44,7 @@ def gumbel_softmax_st(logits: torch.Tensor, temperature: float = 1.0) -> torch.T
 
 class MADDPG(Learner):
     name = "maddpg"
+    policy_keys = ("actors",)
     config_class = MADDPGConfig
 
     def __init__(self, agents, obs_dim, cfg: MADDPGConfig, seed: int = 0):

@@ -83,6 +83,7 @@ class ValueNorm:
 
 class MAPPO(Learner):
     name = "mappo"
+    policy_keys = ("actor",)
     config_class = MAPPOConfig
 
     def __init__(self, agents, obs_dim, cfg: MAPPOConfig, seed: int = 0):
@@ -133,7 +134,8 @@ class MAPPO(Learner):
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
-        self.value_norm.load_state_dict(state["value_norm"])
+        if "value_norm" in state:  # a policy-only checkpoint has none: acting does not need it
+            self.value_norm.load_state_dict(state["value_norm"])
 
     def _flatten(self) -> dict[str, torch.Tensor] | None:
         """Every transition of the batch with its agent's index and where its sequence ends."""

@@ -230,6 +230,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
         return result
     result, last = evaluate_checkpoints(run_dir, cfg, skills_agent)
     result["timings"] = timings
+    _save_policy(learner, ckpt_dir)
     if last is not None:  # the last checkpoint too: a comparison reports both
         _write_json(run_dir / "eval_last.json", last)
     _write_json(run_dir / "eval.json", result)  # last: its presence marks the run complete
@@ -257,6 +258,16 @@ def _warm_start(cfg: TrainConfig, env, learner, skills_agent, log: RunLog, ckpt_
                  "val_collision": val["collision_rate"], "val_off_road": val["off_road_rate"],
                  "val_reward": val["mean_episode_reward"], "score": best, "best": best, "time_s": time.perf_counter() - t0})
     return best
+
+
+def _save_policy(learner, ckpt_dir: Path) -> None:
+    """checkpoints/policy.pt: the evaluated checkpoint's greedy policy alone (tens of KB, committed with
+    a series so that every run can be evaluated again from a clone)."""
+    best = checkpoint_file(ckpt_dir.parent, "best")
+    state = safe_load(best)
+    learner.load_state_dict(state["learner"])
+    atomic_save({"algo": state["algo"], "episode": state["episode"], "best": state.get("best"), "from": best.name,
+                 "learner": learner.policy_state()}, ckpt_dir / "policy.pt")
 
 
 def _checkpoint(cfg: TrainConfig, learner_state: dict, episode: int, best: float) -> dict:
