@@ -1,16 +1,7 @@
 """python -m hero_sumo.export RUN_DIR --out DIR [--checkpoint best|last]
 
-A trained run as ONNX models that run without torch (onnxruntime; see ``hero_sumo.deploy``):
-
-  DIR/<learner>.high_level.onnx   lidar, speed, lane -> option scores (the greedy option is the argmax)
-  DIR/skills.onnx                 camera image, speed, lane, option, direction -> normalised (v, ω)
-  DIR/controller.json             what every input is (shapes, units, normalisation), the option
-                                  names, bounds and durations, the lane-change termination, files
-
-Every robot runs the same skills (one option-conditioned policy, as in training); each learner has
-its own high-level actor. HERO's actor includes its opponent model (the actor reads the model's
-predictions of the others' options, computed from the robot's own observation); the baselines'
-decentralised actors are exported the same way (IDQN: its Q-values, argmax greedy).
+A trained run as ONNX models and controller.json for the robot-side controller (numpy and
+onnxruntime only, ``hero_sumo.deploy``); what each file holds: ``hero_sumo.deploy.export``.
 """
 
 from __future__ import annotations

@@ -9,23 +9,7 @@ import pytest
 
 from tests.support import MERGE
 from tests.support.faults import FailingRayWorker, die_at_start, hang_before_reading, validate_forever
-
-
-def _cfg(skills, **kw):
-    from hero_sumo.learn.run.config import make_config
-
-    return make_config(str(MERGE), "smoke", skills_file=str(skills), env={"camera_size": 32, "time_limit": 8.0},
-                       episodes=8, **kw)
-
-
-def _learner(cfg):
-    from hero_sumo.envs import parallel_env
-    from hero_sumo.learn.run.rollout import make_learner
-
-    probe = parallel_env(MERGE, level="option", camera_size=32)
-    learner = make_learner(cfg, probe)
-    probe.close()
-    return learner
+from tests.support.learners import smoke_cfg, smoke_learner
 
 
 def test_a_worker_that_hangs_before_its_first_read_never_blocks_the_learner(tiny_skills, monkeypatch):
@@ -33,8 +17,8 @@ def test_a_worker_that_hangs_before_its_first_read_never_blocks_the_learner(tiny
 
     monkeypatch.setattr(workers, "STARTUP_TIMEOUT", 2.0)
     monkeypatch.setattr(workers.RolloutCollector, "target", staticmethod(hang_before_reading))
-    cfg = _cfg(tiny_skills)
-    learner = _learner(cfg)
+    cfg = smoke_cfg(tiny_skills)
+    learner = smoke_learner(cfg)
     t0 = time.perf_counter()
     collector = workers.RolloutCollector(cfg, tiny_skills, n_workers=1, timeout=1.0)
     try:
@@ -51,12 +35,12 @@ def test_a_worker_that_hangs_before_its_first_read_never_blocks_the_learner(tiny
 
 
 def test_a_validation_worker_that_keeps_dying_stops_the_run_with_one_error(tiny_skills, monkeypatch):
-    from hero_sumo.learn.run import workers
+    from hero_sumo.learn.run import validation, workers
 
-    monkeypatch.setattr(workers.ValidationWorker, "target", staticmethod(die_at_start))
-    cfg = _cfg(tiny_skills)
+    monkeypatch.setattr(validation.ValidationWorker, "target", staticmethod(die_at_start))
+    cfg = smoke_cfg(tiny_skills)
     t0 = time.perf_counter()
-    val = workers.ValidationWorker(cfg, tiny_skills, timeout=5.0)
+    val = validation.ValidationWorker(cfg, tiny_skills, timeout=5.0)
     try:
         val.submit(50, b"weights")
         with pytest.raises(workers.WorkersFailing, match="validation worker failed 3 times in a row"):
@@ -68,13 +52,13 @@ def test_a_validation_worker_that_keeps_dying_stops_the_run_with_one_error(tiny_
 
 
 def test_a_validation_worker_that_hangs_is_given_up_after_its_timeout(tiny_skills, monkeypatch):
-    from hero_sumo.learn.run import workers
+    from hero_sumo.learn.run import validation, workers
 
     monkeypatch.setattr(workers, "STARTUP_TIMEOUT", 1.0)
-    monkeypatch.setattr(workers.ValidationWorker, "target", staticmethod(validate_forever))
-    cfg = _cfg(tiny_skills)
+    monkeypatch.setattr(validation.ValidationWorker, "target", staticmethod(validate_forever))
+    cfg = smoke_cfg(tiny_skills)
     t0 = time.perf_counter()
-    val = workers.ValidationWorker(cfg, tiny_skills, timeout=1.0)
+    val = validation.ValidationWorker(cfg, tiny_skills, timeout=1.0)
     try:
         val.submit(50, b"weights")
         with pytest.raises(workers.WorkersFailing, match="no word for"):
@@ -85,10 +69,11 @@ def test_a_validation_worker_that_hangs_is_given_up_after_its_timeout(tiny_skill
 
 
 def test_a_long_validation_sends_a_word_per_episode_and_is_not_taken_for_a_hang(tiny_skills):
-    from hero_sumo.learn.run.workers import ValidationWorker, snapshot
+    from hero_sumo.learn.run.validation import ValidationWorker
+    from hero_sumo.learn.run.workers import snapshot
 
-    cfg = _cfg(tiny_skills, val_episodes=3)
-    learner = _learner(cfg)
+    cfg = smoke_cfg(tiny_skills, val_episodes=3)
+    learner = smoke_learner(cfg)
     val = ValidationWorker(cfg, tiny_skills)
     try:
         val.submit(50, snapshot(learner))
@@ -103,8 +88,8 @@ def test_ray_actors_that_always_fail_stop_the_run_and_close_shuts_ray_down(tiny_
     from hero_sumo.learn.run import workers
 
     monkeypatch.setattr(workers, "_RayWorker", FailingRayWorker)
-    cfg = _cfg(tiny_skills, worker_timeout=60.0)
-    learner = _learner(cfg)
+    cfg = smoke_cfg(tiny_skills, worker_timeout=60.0)
+    learner = smoke_learner(cfg)
     collector = workers.RayCollector(cfg, tiny_skills, n_workers=1, num_cpus=1)
     try:
         collector.start(learner, 1)

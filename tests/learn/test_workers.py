@@ -11,23 +11,7 @@ import time
 import pytest
 
 from tests.support import MERGE, ROOT
-
-
-def _cfg(skills, **kw):
-    from hero_sumo.learn.run.config import make_config
-
-    return make_config(str(MERGE), "smoke", skills_file=str(skills), env={"camera_size": 32, "time_limit": 8.0},
-                       episodes=8, **kw)
-
-
-def _learner(cfg):
-    from hero_sumo.envs import parallel_env
-    from hero_sumo.learn.run.rollout import make_learner
-
-    probe = parallel_env(MERGE, level="option", camera_size=32)
-    learner = make_learner(cfg, probe)
-    probe.close()
-    return learner
+from tests.support.learners import smoke_cfg, smoke_learner
 
 
 class _Counting:
@@ -47,8 +31,8 @@ class _Counting:
 def test_a_worker_that_dies_mid_episode_is_replaced_and_what_it_streamed_reached_the_learner(tiny_skills):
     from hero_sumo.learn.run.workers import RolloutCollector
 
-    cfg = _cfg(tiny_skills)
-    learner = _learner(cfg)
+    cfg = smoke_cfg(tiny_skills)
+    learner = smoke_learner(cfg)
     count = _Counting(learner)
     collector = RolloutCollector(cfg, tiny_skills, n_workers=2)
     collector.faults[2] = {"crash_after": 3}  # episode 2's worker dies after its third option-level step
@@ -71,8 +55,8 @@ def test_a_worker_that_dies_mid_episode_is_replaced_and_what_it_streamed_reached
 def test_a_hung_worker_is_given_up_after_the_timeout(tiny_skills):
     from hero_sumo.learn.run.workers import RolloutCollector
 
-    cfg = _cfg(tiny_skills)
-    learner = _learner(cfg)
+    cfg = smoke_cfg(tiny_skills)
+    learner = smoke_learner(cfg)
     collector = RolloutCollector(cfg, tiny_skills, n_workers=1, timeout=5.0)
     collector.faults[1] = {"hang_after": 1}  # hangs after its first option-level step
     try:
@@ -111,8 +95,8 @@ def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
     pytest.importorskip("ray", reason="the optional [ray] extra is not installed (pip install '.[ray]')")
     from hero_sumo.learn.run.workers import RayCollector
 
-    cfg = _cfg(tiny_skills)
-    learner = _learner(cfg)
+    cfg = smoke_cfg(tiny_skills)
+    learner = smoke_learner(cfg)
     count = _Counting(learner)
     collector = RayCollector(cfg, tiny_skills, n_workers=2, num_cpus=2)
     try:
@@ -123,7 +107,7 @@ def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
     # the same episodes, and the same records reaching the learner, as the worker processes give
     from hero_sumo.learn.run.workers import RolloutCollector
 
-    reference = _learner(cfg)
+    reference = smoke_learner(cfg)
     ref_count = _Counting(reference)
     procs = RolloutCollector(cfg, tiny_skills, n_workers=2)
     try:

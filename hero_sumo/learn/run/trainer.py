@@ -50,13 +50,8 @@ from hero_sumo.learn.run.config import (
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
 from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows
 from hero_sumo.learn.run.threads import one_thread
-from hero_sumo.learn.run.workers import (
-    InlineValidation,
-    RayCollector,
-    RolloutCollector,
-    ValidationWorker,
-    snapshot,
-)
+from hero_sumo.learn.run.validation import InlineValidation, ValidationWorker
+from hero_sumo.learn.run.workers import RayCollector, RolloutCollector, snapshot
 from hero_sumo.learn.skills import evaluate_skills, load_skills, save_skills, train_skills
 
 

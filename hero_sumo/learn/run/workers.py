@@ -30,10 +30,9 @@ import time
 import numpy as np
 import torch
 
-from hero_sumo.learn.run.config import VAL_SEED0, episode_seed
-from hero_sumo.learn.run.rollout import FAILED_EPISODE, evaluate_policy, make_learner, option_env, run_episode
+from hero_sumo.learn.run.config import episode_seed
+from hero_sumo.learn.run.rollout import FAILED_EPISODE, make_learner, option_env, run_episode
 from hero_sumo.learn.run.threads import one_thread
-from hero_sumo.task.rewards import aggregate
 
 
 class _Recorder:
@@ -232,7 +231,31 @@ MAX_FAILURES_IN_A_ROW = 3
 STARTUP_TIMEOUT = 120.0  # s a new worker has for its first word (a loaded machine starts it slowly), if above the timeout
 
 
-class RolloutCollector:
+class _OrderedCollector:
+    """What both collectors share: episode e goes to worker (e - 1) mod N, N episodes in flight."""
+
+    n: int
+    sent: dict[int, bytes]
+
+    def _dispatch(self, episode: int, weights: bytes) -> None:
+        raise NotImplementedError
+
+    def start(self, learner, first: int, in_flight: list[tuple[int, bytes]] | None = None) -> None:
+        """Dispatch the first N episodes from ``first`` (resuming: the ``in_flight()`` ones saved)."""
+        if in_flight:
+            for episode, weights in in_flight:
+                self._dispatch(episode, weights)
+        else:
+            weights = snapshot(learner)
+            for episode in range(first, first + self.n):
+                self._dispatch(episode, weights)
+
+    def in_flight(self) -> list[tuple[int, bytes]]:
+        """The dispatched, unconsumed episodes and their weights (what a resumed run dispatches again)."""
+        return sorted(self.sent.items())
+
+
+class RolloutCollector(_OrderedCollector):
     """N rollout worker processes feeding one learner in a fixed order (see the module docstring).
 
     ``start(learner, first)`` dispatches the first N episodes (or, resuming, the ``in_flight()``
@@ -258,15 +281,6 @@ class RolloutCollector:
     def worker_of(self, episode: int) -> int:
         return (episode - 1) % self.n
 
-    def start(self, learner, first: int, in_flight: list[tuple[int, bytes]] | None = None) -> None:
-        if in_flight:
-            for episode, weights in in_flight:
-                self._dispatch(episode, weights)
-        else:
-            weights = snapshot(learner)
-            for episode in range(first, first + self.n):
-                self._dispatch(episode, weights)
-
     def _dispatch(self, episode: int, weights: bytes) -> None:
         if episode > self.cfg.episodes:
             return
@@ -274,10 +288,6 @@ class RolloutCollector:
                 **self.faults.pop(episode, {})}
         self.sent[episode] = weights
         self.workers[self.worker_of(episode)].send(task)
-
-    def in_flight(self) -> list[tuple[int, bytes]]:
-        """The dispatched, unconsumed episodes and their weights (what a resumed run dispatches again)."""
-        return sorted(self.sent.items())
 
     def next_episode(self, learner, episode: int) -> tuple[dict, dict]:
         w = self.worker_of(episode)
@@ -319,7 +329,7 @@ class RolloutCollector:
         self.workers = []
 
 
-class RayCollector:
+class RayCollector(_OrderedCollector):
     """The same ordered rollouts as Ray actors, for a cluster: ``address`` is "auto", a cluster
     address, or None for a local Ray. Episodes come back whole; a failed actor is recreated and its
     episode logged as failed."""
@@ -341,24 +351,12 @@ class RayCollector:
         self.futures: dict[int, object] = {}
         self.sent: dict[int, bytes] = {}
 
-    def start(self, learner, first: int, in_flight: list[tuple[int, bytes]] | None = None) -> None:
-        if in_flight:
-            for episode, weights in in_flight:
-                self._dispatch(episode, weights)
-        else:
-            weights = snapshot(learner)
-            for episode in range(first, first + self.n):
-                self._dispatch(episode, weights)
-
     def _dispatch(self, episode: int, weights: bytes) -> None:
         if episode > self.cfg.episodes:
             return
         actor = self.actors[(episode - 1) % self.n]
         self.sent[episode] = weights
         self.futures[episode] = actor.run.remote(weights, episode_seed(self.cfg.seed, episode))
-
-    def in_flight(self) -> list[tuple[int, bytes]]:
-        return sorted(self.sent.items())
 
     def next_episode(self, learner, episode: int) -> tuple[dict, dict]:
         future = self.futures.pop(episode)
@@ -405,118 +403,3 @@ class _RayWorker:
         _seed_acting(self.learner, seed)
         episode, _ = run_episode(self.env, self.rec, seed, explore=True, train=True)
         return self.rec.flush(), episode
-
-
-# ------------------------------------------------------------------------------------------------
-# greedy validation, for checkpoint selection
-
-
-def _validation_main(conn, cfg, skills_path: str) -> None:
-    one_thread()
-    from hero_sumo.learn.skills import load_skills
-
-    env = option_env(None, load_skills(skills_path), cfg, seed=VAL_SEED0, lidar_threads=1)
-    learner = make_learner(cfg, env)
-    try:
-        while True:
-            task = conn.recv()
-            if task is None:
-                break
-            episode, weights = task
-            restore(learner, weights)
-            episodes = []
-            for seed in range(VAL_SEED0, VAL_SEED0 + cfg.val_episodes):  # one word per episode: a long validation is no hang
-                episodes += evaluate_policy(env, learner, [seed])[1]
-                conn.send(("alive", episode, None, None))
-            conn.send(("val", episode, aggregate(episodes), None))
-    except (EOFError, KeyboardInterrupt, BrokenPipeError):
-        pass
-    finally:
-        env.close()
-
-
-class ValidationWorker:
-    """Greedy validations (``cfg.val_episodes`` fixed seeds) of weight snapshots, in a process of
-    its own: ``submit`` returns at once, ``poll`` gives the finished ones in order, ``drain`` waits
-    for all. A snapshot's result does not depend on when it is computed."""
-
-    target = staticmethod(_validation_main)  # tests put a faulty one here
-
-    def __init__(self, cfg, skills_path, timeout: float | None = None):
-        self.cfg, self.skills_path = cfg, str(skills_path)
-        self.timeout = float(timeout if timeout is not None else cfg.worker_timeout)  # s without a word: hung
-        self.ctx = mp.get_context("spawn")
-        self.worker = _Worker(self.ctx, self.target, (cfg, self.skills_path))
-        self.pending: dict[int, bytes] = {}  # episode -> weights, submitted and not yet back
-        self.failures_in_a_row = 0
-        self.restarts = 0
-
-    def submit(self, episode: int, weights: bytes) -> None:
-        self.pending[episode] = weights
-        if not self.worker.send((episode, weights)):
-            self._restart()
-
-    def _restart(self, why: str) -> None:
-        self.failures_in_a_row += 1
-        self.worker.kill()
-        if self.failures_in_a_row >= MAX_FAILURES_IN_A_ROW:
-            raise WorkersFailing(f"the validation worker failed {self.failures_in_a_row} times in a row (the last: {why}); "
-                                 "run with --workers 0 to see the error")
-        self.restarts += 1
-        self.worker = _Worker(self.ctx, self.target, (self.cfg, self.skills_path))
-        for episode, weights in sorted(self.pending.items()):
-            self.worker.send((episode, weights))
-
-    def _take(self, block: bool) -> list[tuple[int, dict, bytes]]:
-        out = []
-        while self.pending:
-            wait = self.timeout if self.worker.started.is_set() else max(self.timeout, STARTUP_TIMEOUT)
-            try:
-                kind, episode, metrics, _ = self.worker.inbox.get(block=block, timeout=wait if block else None)
-            except queue.Empty:
-                if not block:
-                    break
-                kind = "hung"
-            if kind == "alive":
-                continue
-            if kind in ("dead", "hung"):
-                self._restart("it died" if kind == "dead" else f"no word for {wait:g} s")
-                continue
-            self.failures_in_a_row = 0
-            out.append((episode, metrics, self.pending.pop(episode)))
-        return out
-
-    def poll(self) -> list[tuple[int, dict, bytes]]:
-        """(episode, metrics, weights) of the validations finished so far."""
-        return self._take(block=False)
-
-    def drain(self) -> list[tuple[int, dict, bytes]]:
-        return self._take(block=True)
-
-    def close(self) -> None:
-        if self.worker.proc.is_alive():
-            self.worker.stop()
-        else:
-            self.worker.kill()
-
-
-class InlineValidation:
-    """The same interface in this process: ``submit`` validates at once (the serial loop)."""
-
-    def __init__(self, env, learner, cfg):
-        self.env, self.learner, self.cfg = env, learner, cfg
-        self.pending: dict[int, bytes] = {}
-        self.done: list[tuple[int, dict, bytes]] = []
-
-    def submit(self, episode: int, weights: bytes) -> None:
-        metrics, _ = evaluate_policy(self.env, self.learner, range(VAL_SEED0, VAL_SEED0 + self.cfg.val_episodes))
-        self.done.append((episode, metrics, weights))
-
-    def poll(self) -> list[tuple[int, dict, bytes]]:
-        out, self.done = self.done, []
-        return out
-
-    drain = poll
-
-    def close(self) -> None:
-        self.env.close()

@@ -1,0 +1,20 @@
+"""A smoke-sized stage-2 config and a learner on it, for the tests of workers and faults."""
+
+from tests.support import MERGE
+
+
+def smoke_cfg(skills, **kw):
+    from hero_sumo.learn.run.config import make_config
+
+    return make_config(str(MERGE), "smoke", skills_file=str(skills), env={"camera_size": 32, "time_limit": 8.0},
+                       episodes=8, **kw)
+
+
+def smoke_learner(cfg):
+    from hero_sumo.envs import parallel_env
+    from hero_sumo.learn.run.rollout import make_learner
+
+    probe = parallel_env(MERGE, level="option", camera_size=32)
+    learner = make_learner(cfg, probe)
+    probe.close()
+    return learner
