@@ -6,7 +6,7 @@ import math
 import subprocess
 from pathlib import Path
 
-from hero_sumo.sim.scenario import sumo_binary
+from hero_sumo.sim.sumo_options import sumo_binary
 
 ROBOT_VTYPES = """
     <vType id="robot" length="0.20" width="0.15" minGap="0.05" maxSpeed="0.20" accel="0.1" decel="0.2" emergencyDecel="0.4" sigma="0">
