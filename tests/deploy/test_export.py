@@ -156,7 +156,28 @@ def cfg_agents(out):
     return json.loads((out / "controller.json").read_text())["learners"]
 
 
-@pytest.mark.slow
+def _fresh_run(tmp_path, algo, skills):
+    """A run directory holding a fresh (untrained) learner's checkpoint: what the export reads, at no
+    training cost (its weights are random, so its greedy choices are not degenerate)."""
+    import shutil
+
+    from hero_sumo.envs import parallel_env
+    from hero_sumo.learn.checkpoints import atomic_save
+    from hero_sumo.learn.run.config import config_to_json, make_config
+    from hero_sumo.learn.run.rollout import make_learner
+
+    cfg = make_config(str(MERGE), "smoke", algo=algo, skills_file=str(skills), env={"camera_size": 32})
+    probe = parallel_env(MERGE, level="option", **cfg.env)
+    learner = make_learner(cfg, probe)
+    probe.close()
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps(config_to_json(cfg)))
+    shutil.copy(skills, run / "skills.pt")
+    atomic_save({"algo": algo, "episode": 0, "best": 0.0, "learner": learner.state_dict()}, run / "checkpoints" / "best.pt")
+    return run
+
+
 @pytest.mark.parametrize("algo", ["hero-noom", "idqn", "coma", "maddpg", "maac", "mappo"])
 def test_every_algorithms_export_chooses_the_options_its_torch_policy_chooses(tiny_skills, tmp_path, algo):
     """Export parity beyond HERO: on recorded observations, the ONNX high level's greedy option is the
@@ -164,17 +185,11 @@ def test_every_algorithms_export_chooses_the_options_its_torch_policy_chooses(ti
     import onnxruntime as ort
 
     import hero_sumo
+    from hero_sumo.deploy.export import export_run
 
-    run, onnx_dir = tmp_path / "run", tmp_path / "onnx"
-    out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo,
-                          "--skills", str(tiny_skills), "--episodes", "4", "--eval-episodes", "1", "--run-dir", str(run),
-                          "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr[-3000:]
-    res = subprocess.run([sys.executable, "-m", "hero_sumo.export", str(run), "--out", str(onnx_dir)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-3000:]
+    run, onnx_dir = _fresh_run(tmp_path, algo, tiny_skills), tmp_path / "onnx"
+    spec = export_run(run, onnx_dir)
     cfg, learner, _ = _learner_and_skills(run)
-    spec = json.loads((onnx_dir / "controller.json").read_text())
     assert spec["algo"] == algo
     env = hero_sumo.parallel_env(MERGE, level="option", seed=3, camera_size=32)
     obs, _ = env.reset(seed=3)
