@@ -22,7 +22,7 @@ train: venv
 test: venv
 	$(BIN)/python -m pytest -q
 
-# the edit-test loop: everything but the long end-to-end runs (about six minutes on 2 cores)
+# the edit-test loop: everything but the long end-to-end runs (about eight minutes on 2 cores)
 test-fast: venv
 	$(BIN)/python -m pytest -q -m "not slow"
 
