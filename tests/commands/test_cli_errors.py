@@ -44,3 +44,13 @@ def test_evaluate_names_the_checkpoint_a_committed_run_keeps(tmp_path):
     assert res.returncode == 2 and "it has best.pt; use --checkpoint best" in res.stderr and res.stderr.count("\n") == 1
     res = _run(tmp_path, "hero_sumo.evaluate", ROOT / "results/merge/hero-s0", "--video", tmp_path / "ep.webm")
     assert res.returncode == 2 and "must end in .mp4 or .gif" in res.stderr
+
+
+@pytest.mark.parametrize("bad", ["scenarios/nope.sumocfg", "README.md"])
+def test_bad_scenario_is_one_line_and_exit_status_2(bad, tmp_path):
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.train", bad, "--preset", "smoke", "--run-dir", str(tmp_path / "r")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in res.stderr
+    assert not (tmp_path / "r").exists()

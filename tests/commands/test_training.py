@@ -210,14 +210,6 @@ def test_starting_over_an_existing_run_is_refused(smoke_run):
     assert (smoke_run / "metrics.csv").read_bytes() == before  # nothing written over
 
 
-@pytest.mark.parametrize("bad", ["scenarios/nope.sumocfg", "README.md"])
-def test_bad_scenario_is_one_line_and_exit_status_2(bad, tmp_path):
-    out = _run(["hero_sumo.train", bad, "--preset", "smoke", "--run-dir", str(tmp_path / "r")])
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in out.stderr
-    assert not (tmp_path / "r").exists()
-
 
 def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tiny_skills, tmp_path, monkeypatch):
     import torch
