@@ -92,10 +92,11 @@ class BirdsEye:
             nose = np.round(np.array([px(*corners[0]), px(*corners[1])]) * 16).astype(np.int32)
             cv2.polylines(img, [nose], False, (255, 255, 255), 2, cv2.LINE_AA, shift=4)
 
+        tags = []  # drawn last, on a dark plate, so that neither the lidar nor a neighbour hides them
+
         def tag(x, y, text, colour, above: float):
             u, v = px(x, y)
-            cv2.putText(img, text, (int(u) - 12, int(v) - int(above * k / 2) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
-                        cv2.LINE_AA)
+            tags.append((text, (int(u) - 12, int(v) - int(above * k / 2) - 6), colour))
 
         for vid, veh in cs.traffic.items():
             colour = tuple(int(255 * c) for c in veh.color)
@@ -121,6 +122,10 @@ class BirdsEye:
             label = a.replace("learner_", "L") + (" CRASH" if me.collision else " OFF ROAD" if me.off_road else "")
             tag(me.x, me.y, label, (255, 60, 60) if me.collision else (255, 160, 0) if me.off_road else (255, 255, 255),
                 spec.width)
+        for text, (u, v), colour in tags:
+            (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.45, 1)
+            cv2.rectangle(img, (u - 2, v - h - 2), (u + w + 2, v + base), (25, 25, 25), -1)
+            cv2.putText(img, text, (u, v), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
         panels = [self._header()]
         if env.cfg.render_cameras:
             panels.append(self._insets())
