@@ -22,8 +22,8 @@ from defusedxml import DefusedXmlException
 
 from hero_sumo.sim.geometry import Lane, LaneGeometry
 from hero_sumo.sim.sumo_options import (
-    _READ_FILE_TAGS,
-    _WRITE_ATTRS,
+    READ_FILE_TAGS,
+    WRITE_ATTRS,
     known_sumo_options,
     sumo_output_options,
 )
@@ -230,8 +230,8 @@ def _load(path: Path) -> Scenario:
         what = "route file" if f in route_files else "additional file"
         r = _parse(f, what)
         for el in r.iter():
-            attr = next((a for a in _WRITE_ATTRS if a in el.attrib), None)
-            if attr and el.tag not in _READ_FILE_TAGS:
+            attr = next((a for a in WRITE_ATTRS if a in el.attrib), None)
+            if attr and el.tag not in READ_FILE_TAGS:
                 raise ScenarioError(f, f"<{el.tag} id=\"{el.get('id', '')}\"> would make SUMO write '{el.get(attr)}' "
                                        f"({attr}=); a scenario here only reads its inputs: remove the element or its {attr}")
         for el in r.iter("vType"):

@@ -72,5 +72,5 @@ def sumo_output_options() -> frozenset[str]:
 # elements of route and additional files that write where their file/output/dest attribute says
 # (detectors, edge and lane data, probes, calibrators, timed events); rerouter's and variable speed
 # signs' ``file`` is an input
-_READ_FILE_TAGS = {"rerouter", "variableSpeedSign", "include"}
-_WRITE_ATTRS = ("file", "output", "dest")
+READ_FILE_TAGS = {"rerouter", "variableSpeedSign", "include"}
+WRITE_ATTRS = ("file", "output", "dest")

@@ -1,5 +1,5 @@
-"""Domain randomisation for the gap between the co-simulation and the robots (every knob is an
-``EnvConfig`` field, all off by default).
+"""Domain randomisation for the gap between the co-simulation and the robots (``EnvConfig.randomisation``,
+every knob settable by its own name, all off by default).
 
 Sensors, per control step: Gaussian pixel noise and a per-episode brightness gain on the camera,
 a per-episode offset of the camera's pose on its mount; Gaussian range noise and dropped rays on
@@ -20,8 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FIELDS = ("camera_noise", "camera_brightness", "camera_pose_offset", "lidar_noise", "lidar_dropout", "actuation_latency",
-          "wheel_speed_noise", "mass_scale", "wheel_friction", "wheel_radius_scale")
 NOMINAL_FRICTION = 1.0  # the wheels' lateral friction without randomisation (vehicle_dynamics.robot)
 
 
@@ -37,11 +35,6 @@ class Randomisation:
     mass_scale: tuple[float, float] = (1.0, 1.0)  # chassis mass x U(lo, hi), per episode
     wheel_friction: tuple[float, float] = (NOMINAL_FRICTION, NOMINAL_FRICTION)  # lateral friction U(lo, hi), per episode
     wheel_radius_scale: tuple[float, float] = (1.0, 1.0)  # each wheel's effective radius x U(lo, hi), per episode
-
-    @classmethod
-    def from_config(cls, cfg) -> Randomisation:
-        return cls(**{k: (tuple(getattr(cfg, k)) if isinstance(getattr(cfg, k), list | tuple) else getattr(cfg, k))
-                      for k in FIELDS})
 
     def __post_init__(self):
         for k in ("camera_noise", "camera_brightness", "camera_pose_offset", "lidar_noise", "wheel_speed_noise"):
