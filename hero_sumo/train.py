@@ -34,6 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train on more scenarios with as many learners: each episode draws one of them (repeatable)")
     p.add_argument("--skills-scenario", help="scenario for stage 1 (default: skills.sumocfg beside SCENARIO)")
     p.add_argument("--warm-start", type=int, help="episodes of the rule policy that warm-start stage 2 (0: from scratch)")
+    p.add_argument("--curriculum", help="stage 2's curriculum: none, or merger-first[:FRACTION] (the rule policy "
+                                        "drives the partners for that fraction of the episodes, default 0.25)")
+    p.add_argument("--explore-floor", metavar="START,END,FRACTION",
+                   help="the exploration floor ε of every learner that samples options: from START to END over "
+                        "FRACTION of the episodes (START alone: constant; START,END: over half the run; 0: none)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     p.add_argument("--workers", type=int, default=1, help="rollout worker processes for stage 2 (each its own SUMO + Bullet)")
     p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")
@@ -77,6 +82,17 @@ def config_from_args(args):
         overrides["eval_episodes"] = args.eval_episodes
     if args.warm_start is not None:
         overrides["warm_start_episodes"] = args.warm_start
+    if args.curriculum is not None:
+        overrides["curriculum"] = args.curriculum
+    if args.explore_floor is not None:
+        try:  # START alone: a constant floor; START,END: over half the run
+            floor = [float(x) for x in args.explore_floor.split(",")]
+        except ValueError:
+            floor = None
+        floor = {1: lambda f: [f[0], f[0], 1.0], 2: lambda f: [*f, 0.5], 3: lambda f: f}.get(len(floor or []), lambda f: None)(floor)
+        if floor is None:
+            raise ValueError(f"--explore-floor takes START[,END[,FRACTION]] (e.g. 0.2,0.05,0.5), got {args.explore_floor!r}")
+        overrides["explore_floor"] = floor
     if args.skills:
         overrides["skills_file"] = str(Path(args.skills).resolve())
     if args.skills_scenario:

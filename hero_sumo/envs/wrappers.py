@@ -46,6 +46,11 @@ class _Wrapper(ParallelEnv):
     def action_space(self, agent):
         return self.env.action_space(agent)
 
+    def outer_names(self, d: dict) -> dict:
+        """``d`` keyed by the unwrapped env's agent ids, keyed by this env's names (what a controller
+        that reads ``unwrapped``, the rule policy, returns)."""
+        return self.env.outer_names(d) if hasattr(self.env, "outer_names") else d
+
     def reset(self, seed=None, options=None):
         return self.env.reset(seed=seed, options=options)
 
@@ -80,6 +85,9 @@ class RenameAgents(_Wrapper):
 
     def _out(self, d: dict) -> dict:
         return {self.names.get(k, k): v for k, v in d.items()}
+
+    def outer_names(self, d: dict) -> dict:
+        return self._out(super().outer_names(d))
 
     def reset(self, seed=None, options=None):
         obs, infos = self.env.reset(seed=seed, options=options)
@@ -140,6 +148,9 @@ class ScenarioMix(ParallelEnv):
     @property
     def unwrapped(self):
         return self.current.unwrapped
+
+    def outer_names(self, d: dict) -> dict:
+        return self.current.outer_names(d) if hasattr(self.current, "outer_names") else d
 
     def observation_space(self, agent):
         return self.current.observation_space(agent)

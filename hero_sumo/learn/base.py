@@ -33,6 +33,11 @@ class Learner(abc.ABC):
         self.steps = 0
         self.episodes = 0  # finished training episodes
         self.budget_episodes = 0  # the run's length, set by make_learner (schedules relative to it)
+        # the exploration floor of the episode being played (set by the rollout from the run's
+        # schedule, TrainConfig.explore_floor): while exploring, each option is drawn uniformly
+        # with this probability instead of from the policy, so no option's probability reaches 0
+        self.option_floor = 0.0
+        self.critic_only = False  # a warm start's critic fitting: updates leave the actors as they are
         self.buffer: AgentReplay | None = None
         self._modules: dict = {}
 
@@ -53,6 +58,31 @@ class Learner(abc.ABC):
         """Name -> replay buffer: what a resumable checkpoint adds."""
         return {"buffer": self.buffer} if self.buffer is not None else {}
 
+    # -- exploration ----------------------------------------------------------------------------------
+    def sample_options(self, probs: dict[str, np.ndarray], explore: bool) -> dict[str, int]:
+        """An option per agent from its policy's probabilities: the argmax when not exploring, else
+        a draw from (1 - ε) π + ε / |O| with ε the floor; ``last_logp`` holds the log-probability of
+        each draw under that behaviour distribution (what an on-policy learner's ratio needs)."""
+        if not explore:
+            return {a: int(p.argmax()) for a, p in probs.items()}
+        eps = self.option_floor
+        out, self.last_logp = {}, {}
+        for a, p in probs.items():
+            p = np.asarray(p, np.float64)
+            p = (1.0 - eps) * p / p.sum() + eps / N_OPTIONS
+            out[a] = int(self.rng.choice(N_OPTIONS, p=p))
+            self.last_logp[a] = float(np.log(p[out[a]]))
+        return out
+
+    def floored(self, choices: dict[str, int], explore: bool) -> dict[str, int]:
+        """The floor for learners that choose by argmax (IDQN's ε-greedy, MADDPG's Gumbel-argmax):
+        each choice replaced by a uniform option with probability ε, the same mixture as
+        :meth:`sample_options`."""
+        if not explore or self.option_floor <= 0:
+            return choices
+        return {a: int(self.rng.integers(N_OPTIONS)) if self.rng.random() < self.option_floor else o
+                for a, o in choices.items()}
+
     # -- shared defaults ---------------------------------------------------------------------------------
     def featurize(self, o: dict) -> np.ndarray:
         return flatten_obs(o, self.cfg.lidar_sectors)
@@ -71,6 +101,10 @@ class Learner(abc.ABC):
         """No warm start."""
 
     def imitate(self, updates: int, batch: int = 256) -> float:
+        return 0.0
+
+    def fit_critic(self, updates: int) -> float:
+        """A warm start's critic fitting on the teacher's transitions (learners with a warm start)."""
         return 0.0
 
     # -- helpers for the centralised baselines ---------------------------------------------------------

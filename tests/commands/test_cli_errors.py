@@ -21,6 +21,9 @@ def _run(tmp_path, *args):
     ("--env=sumo_backend=gpu", "env option sumo_backend takes one of auto, local, process, got 'gpu'"),
     ("--env=bogus=1", "unknown env option(s) bogus; valid:"),
     ("--learner=bogus=1", "hero has no option(s) bogus; valid: "),
+    ("--curriculum=merger", "curriculum must be one of none, merger-first"),
+    ("--explore-floor=0.2,x", "--explore-floor takes START[,END[,FRACTION]]"),
+    ("--explore-floor=1.5", "explore_floor [1.5, 1.5, 1.0]: START and END must be in [0, 1)"),
 ])
 def test_a_bad_option_value_stops_train_before_it_writes_a_run_directory(tmp_path, option, says):
     res = _run(tmp_path, "hero_sumo.train", "merge", "--preset", "smoke", option, "--run-dir", tmp_path / "run")

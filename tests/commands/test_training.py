@@ -61,6 +61,12 @@ def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
         assert int(r["merger_lc_success"]) + int(r["merger_lc_fail"]) <= int(r["merger_lane_change"])
     val = [(r["stage"], int(r["episode"])) for r in _rows(smoke_run, "validation.csv")]
     assert ("option", 2) in val and ("option", 4) in val  # every val_every=2 episodes, in its own file
+    # the smoke preset warm-starts: the imitated policy is validated for the record, never chosen
+    assert ("warm_start", 1) in val
+    from hero_sumo.learn.checkpoints import safe_load
+
+    assert safe_load(smoke_run / "checkpoints" / "best.pt")["episode"] in (2, 4)
+    assert {r["explore_floor"] for r in rows if r["stage"] == "option"} == {"0"}  # the default plan: no floor
     selection = json.loads((smoke_run / "skills_selection.json").read_text())
     assert {"score_cloned", "score_final"} <= set(selection)
     ev = json.loads((smoke_run / "eval.json").read_text())

@@ -46,7 +46,7 @@ import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
 from hero_sumo.learn.buffers import AgentReplay
-from hero_sumo.learn.features import choose_option, onehots
+from hero_sumo.learn.features import onehots
 from hero_sumo.learn.networks import (
     BatchedLinear,
     MemberAdam,
@@ -92,6 +92,10 @@ class HeroConfig:
     exact_max: int = 256  # "expectation": enumerate joint options up to this many, beyond it the probabilities
     lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
     imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
+    # warm start: the actor loss keeps a cross-entropy term to the teacher's options, its weight
+    # falling linearly from bc_weight to 0 over bc_fade of the run (no effect without demonstrations)
+    bc_weight: float = 1.0
+    bc_fade: float = 0.5
 
     def __post_init__(self):
         if self.others_at_next not in ("last_seen", "running"):
@@ -253,7 +257,7 @@ class Hero(Learner):
         for a in deciding:
             x[self.agents.index(a), 0] = obs[a]
         probs = self.policy(torch.from_numpy(x))[:, 0].numpy()
-        return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
+        return self.sample_options({a: probs[self.agents.index(a)] for a in deciding}, explore)
 
     def store(self, agent: str, tr: dict) -> None:
         """An SMDP transition; ``next_others``: the others' options at s' as ``others_at_next`` says
@@ -346,19 +350,51 @@ class Hero(Learner):
         (critic_loss * on).sum().backward()
         clip_grad_norm_per_member_(self.critic.parameters(), cfg.grad_clip)
         self.critic_opt.step(active)
-        # actor: Σ_o π(o|s, ô_-i) Q(s, o, o_-i) + entropy
+        polyak_update(self.critic, self.critic_target, cfg.tau, active)
+        out.update(critic_loss=critic_loss[active].mean().item())
+        if self.critic_only:  # a warm start's critic fitting: the actor stays the imitated one
+            return out
+        # actor: Σ_o π(o|s, ô_-i) Q(s, o, o_-i) + entropy (+ the fading cross-entropy to a teacher)
         pi = self.policy(t["obs"])
         q_det = q_all.detach()
         entropy = -(pi * torch.log(pi + 1e-8)).sum(-1).mean(1)
         actor_loss = -(pi * q_det).sum(-1).mean(1) - cfg.entropy_coef * entropy
+        bc_w, has_demos = self.bc_weight(), torch.from_numpy(self.demos.size > 0)
+        if bc_w > 0 and has_demos.any():
+            d = self.demos.sample(min(cfg.batch_size, 256), self.rng)
+            logp_d = torch.log(self.policy(d["obs"]) + 1e-8)
+            bc = F.nll_loss(logp_d.flatten(0, 1), d["option"].flatten(), reduction="none").reshape(self.n, -1).mean(1)
+            actor_loss = actor_loss + bc_w * bc * has_demos.float()
+            out["bc_loss"] = bc[has_demos].mean().item()
         self.actor_opt.zero_grad(set_to_none=True)
         (actor_loss * on).sum().backward()
         clip_grad_norm_per_member_(self.actor.parameters(), cfg.grad_clip)
         self.actor_opt.step(active)
-        polyak_update(self.critic, self.critic_target, cfg.tau, active)
-        out.update(critic_loss=critic_loss[active].mean().item(), actor_loss=actor_loss[active].mean().item(),
-                   policy_entropy=entropy[active].mean().item())
+        out.update(actor_loss=actor_loss[active].mean().item(), policy_entropy=entropy[active].mean().item())
         return out
+
+    def bc_weight(self) -> float:
+        """The weight of the cross-entropy to the teacher in the actor loss after a warm start."""
+        span = max(1.0, self.cfg.bc_fade * (self.budget_episodes or 600))
+        return self.cfg.bc_weight * max(0.0, 1.0 - self.episodes / span)
+
+    def fit_critic(self, updates: int) -> float:
+        """A warm start's policy evaluation: ``updates`` critic-only updates on the replay (the
+        teacher's transitions) with the actors as imitated, so that RL starts from a critic of the
+        imitated policy instead of one of the untrained actors; the last critic loss."""
+        loss, self.critic_only = float("nan"), True
+        try:
+            for _ in range(updates):
+                active = torch.from_numpy(self.buffer.size >= min(self.cfg.learning_starts, 32))
+                if not active.any():
+                    break
+                batch = self.buffer.sample(self.cfg.batch_size, self.rng)
+                opp_active = torch.from_numpy(self.opp_buffer.size > 0) & active
+                opp_batch = self.opp_buffer.sample(self.cfg.batch_size, self.rng) if opp_active.any() else None
+                loss = self.learn(batch, opp_batch, active, opp_active)["critic_loss"]
+        finally:
+            self.critic_only = False
+        return loss
 
     # -- checkpoints ------------------------------------------------------------------------------------
     def modules(self) -> dict:
@@ -369,4 +405,4 @@ class Hero(Learner):
         return mods
 
     def buffers(self) -> dict:
-        return {"buffer": self.buffer, "opp_buffer": self.opp_buffer}
+        return {"buffer": self.buffer, "opp_buffer": self.opp_buffer, "demos": self.demos}

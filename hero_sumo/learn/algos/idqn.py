@@ -70,8 +70,8 @@ class IDQN(Learner):
             return {}
         greedy = self.q(self.stacked(obs, deciding))[:, 0].argmax(-1).tolist()
         out = {}
-        for a in deciding:
-            if explore and self.rng.random() < self.epsilon:
+        for a in deciding:  # ε-greedy is a uniform floor: the run's floor, where higher, replaces ε
+            if explore and self.rng.random() < max(self.epsilon, self.option_floor):
                 out[a] = int(self.rng.integers(N_OPTIONS))
             else:
                 out[a] = greedy[self.agents.index(a)]

@@ -29,7 +29,6 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
-from hero_sumo.learn.features import choose_option
 from hero_sumo.learn.networks import (
     BatchedLinear,
     MemberAdam,
@@ -160,7 +159,7 @@ class MAAC(Learner):
         if not deciding:
             return {}
         probs = softmax(self.policies(self.stacked(obs, deciding))[:, 0]).numpy()
-        return {a: choose_option(self.rng, probs[self.agents.index(a)], explore) for a in deciding}
+        return self.sample_options({a: probs[self.agents.index(a)] for a in deciding}, explore)
 
     def _policy_logits(self, policies, obs: torch.Tensor) -> torch.Tensor:
         """Every agent j's policy on observation j of every batch: obs (n, B, N, D) -> logits (n, B, N, A)."""

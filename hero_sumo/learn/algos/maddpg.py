@@ -66,7 +66,7 @@ class MADDPG(Learner):
             return {}
         logits = self.actors(self.stacked(obs, deciding))[:, 0]  # (n, A)
         choice = (gumbel_softmax_st(logits, self.cfg.gumbel_temperature) if explore else logits).argmax(-1).tolist()
-        return {a: choice[self.agents.index(a)] for a in deciding}
+        return self.floored({a: choice[self.agents.index(a)] for a in deciding}, explore)
 
     def _all_actors(self, actors, obs: torch.Tensor) -> torch.Tensor:
         """Every actor j on the j-th observation of every batch: obs (n_batches, B, n, d) -> logits

@@ -24,7 +24,6 @@ import torch
 import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
-from hero_sumo.learn.features import choose_option
 from hero_sumo.learn.networks import adam, log_softmax, mlp, softmax
 from hero_sumo.task.options import N_OPTIONS
 
@@ -116,9 +115,10 @@ class MAPPO(Learner):
         idx = torch.tensor([self.agents.index(a) for a in deciding])
         logits = self._logits(torch.as_tensor(np.stack([obs[a] for a in deciding])), idx)
         probs = softmax(logits).numpy()
-        out = {a: choose_option(self.rng, probs[k], explore) for k, a in enumerate(deciding)}
-        logp = log_softmax(logits).numpy()
-        self.last_logp = {a: float(logp[k, out[a]]) for k, a in enumerate(deciding)}
+        out = self.sample_options({a: probs[k] for k, a in enumerate(deciding)}, explore)  # sets last_logp
+        if not explore:
+            logp = log_softmax(logits).numpy()
+            self.last_logp = {a: float(logp[k, out[a]]) for k, a in enumerate(deciding)}
         return out
 
     def store(self, agent: str, tr: dict) -> None:

@@ -40,6 +40,7 @@ class TrainConfig:
     checkpoint_every: int = 25
     warm_start_episodes: int = 0  # episodes of the rule policy that warm-start stage 2 (0: from scratch)
     warm_start_updates: int = 500  # cross-entropy updates of the actors on them
+    warm_start_critic_updates: int = 1000  # then critic-only updates on their transitions, before RL moves the actors
     # rollout worker processes for stage 2, stepping while the learner updates (0: everything in
     # this process, one step then one update); with workers, validation runs in a process of its own
     workers: int = 1
@@ -54,12 +55,24 @@ class TrainConfig:
     skills_env: dict = field(default_factory=dict)
     sac: SACConfig = field(default_factory=SACConfig)
     learner: dict = field(default_factory=dict)  # overrides of the algorithm's config dataclass
+    # stage 2's curriculum (learn/run/curriculum.py): "none" (everyone learns from episode 1) or
+    # "merger-first[:FRACTION]" (the rule policy drives the partners for that fraction of the run)
+    curriculum: str = "none"
+    # the exploration floor ε of every learner that samples options: START, END, FRACTION (ε falls
+    # from START to END over FRACTION of the episodes); 0, 0: none
+    explore_floor: list = field(default_factory=lambda: [0.0, 0.0, 0.5])
+
+    def __post_init__(self):
+        from hero_sumo.learn.run.curriculum import check_floor, parse_curriculum
+
+        parse_curriculum(self.curriculum)
+        self.explore_floor = list(check_floor(self.explore_floor))
 
 
 PRESETS = {
     # a few minutes end to end, for tests
     "smoke": dict(episodes=4, eval_episodes=3, val_every=2, val_episodes=2, checkpoint_every=2, warm_start_episodes=1,
-                  warm_start_updates=20,
+                  warm_start_updates=20, warm_start_critic_updates=10,
                   sac=dict(demo_steps=300, bc_updates=60, sac_steps=100, eval_episodes=2, episode_time=8.0),
                   learner=dict(learning_starts=8, batch_size=32, batch_episodes=1)),
     # both stages within minutes on 2 cores (the README gives the measured times)
@@ -103,6 +116,8 @@ def env_resolved(cfg: TrainConfig) -> dict:
 def config_from_json(d: dict) -> TrainConfig:
     names = {f.name for f in dataclasses.fields(TrainConfig)}
     d = {k: v for k, v in d.items() if k in names}
+    d.setdefault("curriculum", "none")  # a run of before 0.3: no curriculum, no floor, whatever today's defaults
+    d.setdefault("explore_floor", [0.0, 0.0, 0.5])
     d["sac"] = SACConfig(**d["sac"])
     return TrainConfig(**d)
 

@@ -12,14 +12,17 @@ from hero_sumo.learn.algos import ALGOS
 from hero_sumo.learn.buffers import SMDPAccumulator
 from hero_sumo.learn.features import obs_dim_of, onehots
 from hero_sumo.learn.run.config import TrainConfig, learner_config
+from hero_sumo.learn.run.curriculum import EpisodePlan
 from hero_sumo.learn.skills import LearnedSkills
+from hero_sumo.task.controllers import RulePolicy
 from hero_sumo.task.rewards import aggregate
 
 FAILED_EPISODE = {"reward": float("nan"), "collision": False, "success": False, "mean_speed": float("nan"), "length": 0,
                   "truncated": True, "worker_failed": True}  # what a lost worker's episode is logged as
 
 
-def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teacher=None) -> tuple[dict, dict]:
+def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teacher=None,
+                plan: EpisodePlan | None = None) -> tuple[dict, dict]:
     """One option-level episode. SMDP transitions go to ``learner.store`` when an agent's option
     ends (discounted by elapsed control steps, see SMDPAccumulator); the others' options seen at
     each decision go to ``learner.store_opponents``. With a ``teacher(env) -> {agent: option}`` the
@@ -29,9 +32,18 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
     and which those are (``next_joint``, -1 for an agent deciding at s'): a centralised target
     keeps them instead of drawing new ones for agents that are not deciding; and every agent's
     option as last seen at s' (``last_joint``: for an agent deciding there, the one that just
-    ended), what a learner without an opponent model knows of the others at s'."""
+    ended), what a learner without an opponent model knows of the others at s'.
+
+    A ``plan`` (the run's curriculum, :func:`hero_sumo.learn.run.curriculum.episode_plan`) sets the
+    exploration floor and may hand the partners to the rule policy: their options are the rule's,
+    seen by the merger as any partner's, and their own transitions are not stored."""
     obs, infos = env.reset(seed=seed)
     agents = list(env.possible_agents)
+    plan = plan or EpisodePlan()
+    learner.option_floor = plan.floor
+    has_merger = any(infos[a]["merger"] for a in agents)  # a road without a blocker has no partners to script
+    scripted = {a for a in agents if not infos[a]["merger"]} if plan.scripted_partners and has_merger else set()
+    rule = RulePolicy() if scripted else None
     m = len(agents) - 1
     per_decision = getattr(learner, "discount_unit", "option_duration") == "decision"
     spo = 1 if per_decision else env.unwrapped.option_cfg.duration_steps
@@ -42,11 +54,14 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
     while env.agents:
         deciding = [a for a in env.agents if infos[a]["needs_decision"]]
         if teacher is not None:
-            actions = {a: int(o) for a, o in teacher(env).items() if a in deciding}
+            actions = {a: int(o) for a, o in _outer(env, teacher(env)).items() if a in deciding}
             for a in deciding:
                 learner.store_demo(a, flat[a], actions[a])
         else:
-            actions = learner.act(flat, deciding, explore)
+            learning = [a for a in deciding if a not in scripted]
+            actions = learner.act(flat, learning, explore) if learning else {}
+            if len(learning) < len(deciding):
+                actions.update({a: int(o) for a, o in _outer(env, rule(env)).items() if a in scripted and a in deciding})
         logp = getattr(learner, "last_logp", None) or {}  # the behaviour policy's, for on-policy learners
         running.update(actions)
         all_obs = np.concatenate([flat[b] for b in agents])  # centralised learners' state: everyone's latest view
@@ -55,7 +70,7 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
             others = [running[b] for b in agents if b != a]
             acc[a].begin(flat[a], actions[a], onehots(others, m),
                          {"all_obs": all_obs, "joint": joint, "logp": np.float32(logp.get(a, 0.0))})
-            if train:
+            if train and a not in scripted:
                 learner.store_opponents(a, flat[a], np.array(others, np.int64))
         obs, rew, term, trunc, infos = env.step(actions)
         ended = not env.agents
@@ -70,7 +85,7 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
         for a in agents:
             if ended or infos[a]["needs_decision"]:
                 tr = acc[a].close(flat[a], terminated, after)
-                if train:
+                if train and a not in scripted:
                     learner.store(a, tr)
         if train:
             if ended:
@@ -79,6 +94,11 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
                 losses.setdefault(k, []).append(v)
     episode = next(iter(infos.values()))["episode"]
     return episode, {k: float(np.mean(v)) for k, v in losses.items()}
+
+
+def _outer(env, options: dict) -> dict:
+    """A controller's options (keyed by the unwrapped env's ids) under the names of ``env``."""
+    return env.outer_names(options) if hasattr(env, "outer_names") else options
 
 
 def evaluate_policy(env, learner, seeds) -> tuple[dict, list[dict]]:

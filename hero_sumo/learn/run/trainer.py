@@ -47,6 +47,7 @@ from hero_sumo.learn.run.config import (
     portable_path,
     skills_scenario_for,
 )
+from hero_sumo.learn.run.curriculum import episode_plan
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
 from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows
 from hero_sumo.learn.run.threads import one_thread
@@ -179,7 +180,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
         for ep, weights in pending_val:
             validator.submit(ep, weights)
         if done == 0 and cfg.warm_start_episodes:
-            best = _warm_start(cfg, env, learner, skills_agent, log, ckpt_dir, t0)
+            _warm_start(cfg, env, learner, skills_agent, log, t0)
         if cfg.workers > 0 or cfg.ray:
             n = max(cfg.workers, 1)
             collector = (RayCollector(cfg, skills_path, n, address=None if cfg.ray == "local" else cfg.ray) if cfg.ray
@@ -189,12 +190,14 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
                    dynamic_ncols=True)
         recent: list[dict] = []
         for ep in range(done + 1, cfg.episodes + 1):
+            plan = episode_plan(cfg, ep)
             if collector is not None:
                 episode, losses = collector.next_episode(learner, ep)
             else:
-                episode, losses = run_episode(env, learner, episode_seed(cfg.seed, ep), explore=True, train=True)
+                episode, losses = run_episode(env, learner, episode_seed(cfg.seed, ep), explore=True, train=True, plan=plan)
             check_finite(losses, f"{cfg.algo} update (episode {ep})")
-            log.row({"stage": "option", "episode": ep, **episode, **losses, "time_s": time.perf_counter() - t0})
+            log.row({"stage": "option", "episode": ep, **episode, **losses, "explore_floor": plan.floor,
+                     "scripted_partners": int(plan.scripted_partners), "time_s": time.perf_counter() - t0})
             recent = (recent + [episode])[-20:]
             if ep % cfg.val_every == 0 or ep == cfg.episodes:
                 validator.submit(ep, snapshot(learner))
@@ -233,26 +236,35 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
     return result
 
 
-def _warm_start(cfg: TrainConfig, env, learner, skills_agent, log: RunLog, ckpt_dir: Path, t0: float) -> float:
-    """Episodes of the rule policy, the actors fitted to its choices, a first validation and best.pt."""
+def _warm_start(cfg: TrainConfig, env, learner, skills_agent, log: RunLog, t0: float) -> None:
+    """Episodes of the rule policy (their transitions in the replay, the critics updated on them but
+    not the actors), the actors fitted to its choices, then the critics fitted to the imitated
+    actors (``warm_start_critic_updates``), and a validation of the imitated policy for the record
+    (validation.csv, stage warm_start). It is not a checkpoint candidate: best.pt is chosen among
+    the learner's own policies after RL, never the imitation of the teacher."""
     from hero_sumo.task.controllers import RulePolicy
 
     teacher = RulePolicy()
-    for w in range(cfg.warm_start_episodes):
-        episode, _ = run_episode(env, learner, episode_seed(cfg.seed, w, stream=1), explore=False, train=True, teacher=teacher)
-        log.row({"stage": "warm_start", "episode": w + 1, **episode, "time_s": time.perf_counter() - t0})
+    learner.critic_only = True
+    try:
+        for w in range(cfg.warm_start_episodes):
+            episode, _ = run_episode(env, learner, episode_seed(cfg.seed, w, stream=1), explore=False, train=True,
+                                     teacher=teacher)
+            log.row({"stage": "warm_start", "episode": w + 1, **episode, "time_s": time.perf_counter() - t0})
+    finally:
+        learner.critic_only = False
     check_finite({"imitation": learner.imitate(cfg.warm_start_updates)}, "warm start")
+    check_finite({"critic": learner.fit_critic(cfg.warm_start_critic_updates)}, "warm start")
+    learner.episodes = 0  # the run's schedules (ε, the teacher term's fade) count RL episodes
     val_env = option_env(None, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process")
     try:
         val, _ = evaluate_policy(val_env, learner, range(VAL_SEED0, VAL_SEED0 + cfg.val_episodes))
     finally:
         val_env.close()
-    best = _score(val)
-    atomic_save(_checkpoint(cfg, learner.state_dict(with_buffers=False), 0, best), ckpt_dir / "best.pt")
     log.val_row({"stage": "warm_start", "episode": cfg.warm_start_episodes, "val_success": val["success_rate"],
                  "val_collision": val["collision_rate"], "val_off_road": val["off_road_rate"],
-                 "val_reward": val["mean_episode_reward"], "score": best, "best": best, "time_s": time.perf_counter() - t0})
-    return best
+                 "val_reward": val["mean_episode_reward"], "score": _score(val), "best": float("nan"),
+                 "time_s": time.perf_counter() - t0})
 
 
 def _save_policy(learner, ckpt_dir: Path) -> None:

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from hero_sumo.learn.run.config import episode_seed
+from hero_sumo.learn.run.curriculum import episode_plan
 from hero_sumo.learn.run.rollout import FAILED_EPISODE, make_learner, option_env, run_episode
 from hero_sumo.learn.run.threads import one_thread
 
@@ -48,6 +49,14 @@ class _Recorder:
 
     def act(self, obs, deciding, explore):
         return self.learner.act(obs, deciding, explore)
+
+    @property
+    def option_floor(self):
+        return self.learner.option_floor
+
+    @option_floor.setter
+    def option_floor(self, eps: float):  # the episode's plan sets it on the local copy that acts
+        self.learner.option_floor = eps
 
     @property
     def last_logp(self):
@@ -141,7 +150,8 @@ def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
             state["task"], state["steps"] = task, 0
             restore(learner, task["weights"])
             _seed_acting(learner, task["seed"])
-            episode, _ = run_episode(env, rec, task["seed"], explore=True, train=True)
+            episode, _ = run_episode(env, rec, task["seed"], explore=True, train=True,
+                                     plan=episode_plan(cfg, task["episode"]))
             conn.send(("episode", task["episode"], rec.flush(), episode))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass
@@ -356,7 +366,7 @@ class RayCollector(_OrderedCollector):
             return
         actor = self.actors[(episode - 1) % self.n]
         self.sent[episode] = weights
-        self.futures[episode] = actor.run.remote(weights, episode_seed(self.cfg.seed, episode))
+        self.futures[episode] = actor.run.remote(weights, episode_seed(self.cfg.seed, episode), episode)
 
     def next_episode(self, learner, episode: int) -> tuple[dict, dict]:
         future = self.futures.pop(episode)
@@ -397,9 +407,11 @@ class _RayWorker:
         self.env = option_env(None, load_skills(skills_path), cfg, seed=7919 * (wid + 1), lidar_threads=1)
         self.learner = make_learner(cfg, self.env)
         self.rec = _Recorder(self.learner)
+        self.cfg = cfg
 
-    def run(self, weights: bytes, seed):
+    def run(self, weights: bytes, seed, number: int):
         restore(self.learner, weights)
         _seed_acting(self.learner, seed)
-        episode, _ = run_episode(self.env, self.rec, seed, explore=True, train=True)
+        episode, _ = run_episode(self.env, self.rec, seed, explore=True, train=True,
+                                 plan=episode_plan(self.cfg, number))
         return self.rec.flush(), episode
