@@ -38,6 +38,7 @@ class EnvConfig:
     lidar_range: float = 1.5
     lidar_threads: int = 0
     observe_others: bool = False  # option level: add the others' last options to s_h (a variant; not the paper's)
+    observe_motion: bool = False  # option level: add the lidar of the agent's previous decision (motion; a variant)
     sumo_backend: str = "auto"
     sumo_warnings: bool = False
     render_width: int = 960

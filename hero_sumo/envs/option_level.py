@@ -3,7 +3,7 @@ option ends (asynchronous termination).
 
 Action: Discrete(4) options, read only from agents whose ``infos[a]["needs_decision"]`` is True;
 observation: the paper's s_h, lidar, speed and lane one-hot (``observe_others=True`` adds the
-others' last options, a variant); reward: the team reward r_h summed over the elapsed control steps
+others' last options, ``observe_motion=True`` the lidar of the agent's previous decision: variants); reward: the team reward r_h summed over the elapsed control steps
 (each step's in ``infos[a]["step_rewards"]``).
 """
 
@@ -28,6 +28,8 @@ class OptionLevelEnv(HeroParallelEnv):
               "speed": spaces.Box(-1.0, 1.0, (1,), np.float32), "lane": self._lane_space()}
         if self.cfg.observe_others:
             sp["others"] = spaces.Box(0.0, 1.0, ((len(self.possible_agents) - 1) * N_OPTIONS,), np.float32)
+        if self.cfg.observe_motion:
+            sp["lidar_prev"] = spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32)
         return spaces.Dict(sp)
 
     @functools.cache  # noqa: B019
@@ -82,9 +84,13 @@ class OptionLevelEnv(HeroParallelEnv):
         learners = self.cosim.learners
         obs = {}
         for a in self.agents:
-            lidar = scans[a] if a in scans else self._obs_cache[a]["lidar"]
+            cached = self._obs_cache.get(a)
+            lidar = scans[a] if a in scans else cached["lidar"]
             obs[a] = {"lidar": lidar, "speed": np.array([np.clip(learners[a].speed, -1, 1)], np.float32),
                       "lane": self._lane_onehot(learners[a])}
+            if self.cfg.observe_motion:  # the reading of the agent's previous decision (its first: this one)
+                obs[a]["lidar_prev"] = (lidar if cached is None else cached["lidar"] if a in scans
+                                        else cached["lidar_prev"])
             if self.cfg.observe_others:
                 others = [self._option_onehot(b) for b in self.possible_agents if b != a]
                 obs[a]["others"] = np.concatenate(others) if others else np.zeros(0, np.float32)

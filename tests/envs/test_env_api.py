@@ -67,6 +67,25 @@ def test_the_others_options_are_an_opt_in_variant():
     env.close()
 
 
+def test_motion_is_an_opt_in_variant_holding_the_reading_of_the_previous_decision():
+    from hero_sumo.learn.features import flatten_obs, obs_dim_of
+
+    env = hero_sumo.parallel_env(MERGE, level="option", seed=1, time_limit=6.0, observe_motion=True)
+    obs, infos = env.reset(seed=1)
+    assert all(env.observation_space(a).contains(obs[a]) for a in obs)
+    assert all(np.array_equal(obs[a]["lidar"], obs[a]["lidar_prev"]) for a in obs)  # the first decision: no motion
+    first = {a: obs[a]["lidar"].copy() for a in obs}
+    obs, _, _, _, infos = env.step({a: 2 for a in env.agents})  # everyone accelerates
+    for a in obs:
+        if infos[a]["needs_decision"]:
+            assert np.array_equal(obs[a]["lidar_prev"], first[a]) and not np.array_equal(obs[a]["lidar"], first[a])
+    x = flatten_obs(obs["learner_0"], 36)
+    assert len(x) == obs_dim_of(env.observation_space("learner_0"), 36) == 36 * 2 + 1 + 2
+    merger = env.unwrapped.merger  # it drives at the blocker: the sectors ahead close in
+    assert flatten_obs(obs[merger], 36)[-36:][[0, 1, 35]].min() < 0
+    env.close()
+
+
 def test_time_limit_truncates_and_does_not_terminate():
     env = hero_sumo.parallel_env(MERGE, level="option", seed=2, time_limit=3.0)
     env.reset(seed=2)
