@@ -1,4 +1,5 @@
 """python -m hero_sumo.bench [SCENARIO] [--steps N] [--workers N] [--sensors none|lidar|camera|both] [--json]
+   python -m hero_sumo.bench --robots N [--vehicles M] ...   (a generated straight road instead of SCENARIO)
    python -m hero_sumo.bench --train [--algo A] [--episodes N] [--workers N] [--json]
 
 Throughput of the co-simulation against its own floor, measured in one run.
@@ -257,6 +258,9 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=1, help="also measure N worker processes at once against one")
     p.add_argument("--sensors", choices=list(SENSORS), default="both", help="which sensors every step reads (default both)")
     p.add_argument("--renderer", choices=["raster", "tiny"], default="raster", help="camera renderer (tiny: TinyRenderer)")
+    p.add_argument("--robots", type=int, help="bench a generated straight 4-lane road with this many robots instead "
+                                             "of SCENARIO (hero_sumo.sim.generate)")
+    p.add_argument("--vehicles", type=int, default=0, help="with --robots: SUMO vehicles ahead of the robots")
     p.add_argument("--json", action="store_true", help="print only the JSON line")
     p.add_argument("--train", action="store_true", help="time stage 2 (training on frozen skills) instead")
     p.add_argument("--algo", default="hero", help="--train: the learner (default hero)")
@@ -286,8 +290,19 @@ def main(argv=None) -> int:
                   f"{r['learner_busy']:.0%}")
         print(json.dumps(r))
         return 0
+    if args.robots is not None:
+        import tempfile
+
+        from hero_sumo.sim.generate import straight_road
+
+        if args.robots < 1 or args.vehicles < 0:
+            print(f"error: --robots must be >= 1 and --vehicles >= 0, got {args.robots} and {args.vehicles}", file=sys.stderr)
+            return 2
+        tmp = tempfile.TemporaryDirectory(prefix="hero_sumo_bench_")
+        args.scenario = str(straight_road(tmp.name, robots=args.robots, vehicles=args.vehicles))
     try:
         r = run(args.scenario, steps=args.steps, seed=args.seed, sensors=args.sensors, renderer=args.renderer)
+        r["config"].update(robots=args.robots, vehicles=args.vehicles if args.robots is not None else None)
         r["reset_ms"] = reset_times(args.scenario)
         if args.workers > 1:
             r["scaling"] = scaling(args.scenario, steps=args.steps, workers=args.workers)

@@ -175,6 +175,27 @@ def test_masked_lidar_reads_exactly_what_casting_every_ray_reads():
     assert hits > 100  # the robots saw each other and the blocker
 
 
+def test_masked_lidar_on_a_crowded_generated_road_reads_what_casting_every_ray_reads(tmp_path):
+    import hero_sumo
+    from hero_sumo.sim.generate import straight_road
+
+    env = hero_sumo.parallel_env(straight_road(tmp_path, robots=10, vehicles=40), level="skill", seed=2,
+                                 skill_sensors=("lidar",))
+    env.reset(seed=2)
+    cs = env.unwrapped.cosim
+    assert len(env.agents) == 10 and len(cs.traffic) == 40
+    hits = 0
+    for k in range(6):
+        _drive(env, 4, seed=k)
+        ids = list(env.agents)
+        every = cs.lidar.scan([cs._bullet_poses[a] for a in ids])
+        masked = cs.scan(ids)
+        hits += int((every < 1.0).sum())
+        np.testing.assert_array_equal(np.stack([masked[a] for a in ids]), every)
+    env.close()
+    assert hits > 500
+
+
 # -- the raster camera's coverage rule ----------------------------------------------------------------
 
 

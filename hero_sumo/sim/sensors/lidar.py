@@ -68,11 +68,15 @@ class Lidar:
             return np.zeros(ang.shape, bool)
         dx = circles[None, :, 0] - p[:, None, 0]  # (n, M)
         dy = circles[None, :, 1] - p[:, None, 1]
-        r = circles[None, :, 2]
+        r = np.broadcast_to(circles[None, :, 2], dx.shape)
         dist = np.hypot(dx, dy)
-        own = dist < 1e-9
-        half = np.where(dist <= r, np.pi, np.arcsin(np.clip(r / np.maximum(dist, 1e-12), 0.0, 1.0)) + 1e-9)
-        half = np.where((dist - r <= cfg.range) & ~own, half, -1.0)
-        bearing = np.arctan2(dy, dx)
-        off = np.abs((ang[:, None, :] - bearing[..., None] + np.pi) % (2 * np.pi) - np.pi)  # (n, M, rays)
-        return (off <= half[..., None]).any(axis=1)
+        robot, body = np.nonzero((dist - r <= cfg.range) & (dist >= 1e-9))  # the pairs in range, not a robot's own
+        out = np.zeros(ang.shape, bool)
+        if not len(robot):
+            return out
+        d, rr = dist[robot, body], r[robot, body]
+        half = np.where(d <= rr, np.pi, np.arcsin(np.clip(rr / np.maximum(d, 1e-12), 0.0, 1.0)) + 1e-9)
+        bearing = np.arctan2(dy[robot, body], dx[robot, body])
+        off = np.abs((ang[robot] - bearing[:, None] + np.pi) % (2 * np.pi) - np.pi)  # (pairs, rays)
+        np.logical_or.at(out, robot, off <= half[:, None])  # only pairs in range: the work grows with what is near
+        return out
