@@ -43,7 +43,10 @@ def main(argv=None) -> int:
     p.add_argument("--tuning-seeds", type=int, default=1, help="with --tune: seeds per setting (tuning seeds, never reported)")
     p.add_argument("--skill-sets", type=int, default=3, help="independently trained sets of skills (run s uses set s mod N)")
     p.add_argument("--algos", nargs="+", default=METHODS, help="the methods of --train / --tune")
-    p.add_argument("--parallel", type=int, default=2, help="runs at a time")
+    p.add_argument("--parallel", type=int, default=2, help="runs at a time (with --ray local: the local Ray's CPUs)")
+    p.add_argument("--ray", metavar="ADDRESS", help="run every command of --train / --tune / --eval-on as a Ray task of one "
+                                                    "CPU: a cluster address, auto, or local (needs .[ray]; the nodes must "
+                                                    "see --out and this checkout at the same paths)")
     p.add_argument("--episodes", type=int, help="stage-2 episodes of every run (default: the preset's)")
     p.add_argument("--eval-episodes", type=int, default=100, help="greedy evaluation episodes of every run and of the rule policy")
     p.add_argument("--train-arg", action="append", default=[], metavar="ARG",
@@ -58,6 +61,13 @@ def main(argv=None) -> int:
                    help="one table of several comparisons' summary.json (e.g. one per scenario); with --readme, "
                         "between its scenarios-table markers")
     args = p.parse_args(argv)
+    from hero_sumo.experiments.series import on_ray
+
+    with on_ray(args.ray):
+        return _run(args)
+
+
+def _run(args) -> int:
     from hero_sumo.learn.algos import ALGOS
     from hero_sumo.sim.scenario import Scenario, ScenarioError
 

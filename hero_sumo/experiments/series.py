@@ -4,7 +4,9 @@ rule policy's reference rows; evaluations on scenarios the runs were not trained
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import subprocess
 import sys
 import time
@@ -96,10 +98,31 @@ def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete)
     _run_commands(commands(), parallel)
 
 
+_ON_RAY: dict = {"address": None}  # set by ``on_ray``: where _run_commands sends its commands
+
+
+@contextlib.contextmanager
+def on_ray(address: str | None):
+    """Within the block, every command of a series (skills, runs, tuning, evaluations) runs as a
+    Ray task of one CPU on the cluster at ``address`` ("local": a Ray started here on this
+    machine's cores; "auto": the cluster this machine belongs to) instead of ``parallel`` local
+    processes. The tasks write into the series directory exactly what local processes would: the
+    cluster's nodes must see it (a shared filesystem) and this checkout, at the same paths."""
+    before = _ON_RAY["address"]
+    _ON_RAY["address"] = address
+    try:
+        yield
+    finally:
+        _ON_RAY["address"] = before
+
+
 def _run_commands(cmds, parallel: int) -> None:
     """``python -m ARGS`` for each (ARGS, LOG) of the iterable, ``parallel`` at a time, the output
     to LOG; the next item is drawn only when a slot is free, and a failure is reported when it
-    happens."""
+    happens. Inside ``on_ray``, on the Ray cluster instead (:func:`_run_commands_ray`)."""
+    if _ON_RAY["address"] is not None:
+        _run_commands_ray(cmds, _ON_RAY["address"], parallel)
+        return
     running: list[tuple[subprocess.Popen, Path]] = []
 
     def reap() -> int:
@@ -124,6 +147,64 @@ def _run_commands(cmds, parallel: int) -> None:
             running.append((subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT), log_path))
     while reap():
         time.sleep(2.0)
+
+
+def _command_task(args: list[str], log_path: str, cwd: str) -> int:
+    """One series command in a Ray worker: ``python -m ARGS`` in ``cwd``, its output appended to
+    LOG; the exit status."""
+    with open(log_path, "a") as log:
+        return subprocess.run([sys.executable, "-m", *args], cwd=cwd, stdout=log, stderr=subprocess.STDOUT).returncode
+
+
+def _run_commands_ray(cmds, address: str, parallel: int) -> None:
+    """Each (ARGS, LOG) as a Ray task of one CPU; a task that fails (a non-zero exit, or its worker
+    or node lost) is run once more, resuming where it stopped, and a second failure is reported
+    by name: none is dropped silently. With ``local``, a Ray of ``parallel`` CPUs on this machine."""
+    try:
+        import ray
+    except ImportError as exc:  # pragma: no cover - depends on the extra
+        raise RuntimeError("Ray is not installed: pip install 'hero_sumo[ray]'") from exc
+    owns = not ray.is_initialized()
+    if owns:
+        kw = {"num_cpus": parallel} if address == "local" else {"address": address}
+        ray.init(include_dashboard=False, log_to_driver=False, **kw)
+    task = ray.remote(num_cpus=1, max_retries=0)(_command_task)
+    cwd = os.getcwd()
+    pending: dict = {}
+    failed: list[str] = []
+
+    def submit(args, log_path, attempt):
+        if attempt and "--run-dir" in args and "--resume" not in args:
+            run_dir = Path(args[args.index("--run-dir") + 1])
+            args = [*args, "--resume"] if (run_dir / "config.json").exists() else args
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        print(("retry: " if attempt else "start (ray): ") + " ".join(args), flush=True)
+        pending[task.remote(args, str(log_path), cwd)] = (args, log_path, attempt)
+
+    try:
+        for args, log_path in cmds:
+            submit(args, log_path, 0)
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            args, log_path, attempt = pending.pop(ready[0])
+            try:
+                rc = ray.get(ready[0])
+            except ray.exceptions.RayError as exc:
+                rc, why = -1, type(exc).__name__
+            else:
+                why = f"exit {rc}"
+            if rc == 0:
+                continue
+            if attempt == 0:
+                submit(args, log_path, 1)
+            else:
+                failed.append(f"{' '.join(args)} ({why} twice; see {log_path})")
+                print(f"failed ({why}, after a retry): see {log_path}", flush=True)
+    finally:
+        if owns:
+            ray.shutdown()
+    if failed:
+        print(f"{len(failed)} command(s) failed on Ray: " + "; ".join(failed), flush=True)
 
 
 def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, parallel: int, episodes: int,

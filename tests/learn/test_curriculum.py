@@ -133,6 +133,8 @@ def test_fitting_the_critic_moves_the_critic_and_leaves_the_imitated_actor():
     assert all(torch.equal(actor[k], v) for k, v in learner.actor.state_dict().items())
     assert not all(torch.equal(critic[k], v) for k, v in learner.critic.state_dict().items())
     assert learner.learn(learner.buffer.sample(32, learner.rng), None).keys() >= {"actor_loss", "critic_loss"}
+    empty = Hero(agents, d, HeroConfig(batch_size=32), seed=0)
+    assert empty.fit_critic(5) == 0.0  # a warm start whose episodes stored nothing: no update, a finite loss
 
 
 def test_the_teacher_term_fades_over_its_share_of_the_run():

@@ -382,10 +382,10 @@ class Hero(Learner):
         """A warm start's policy evaluation: ``updates`` critic-only updates on the replay (the
         teacher's transitions) with the actors as imitated, so that RL starts from a critic of the
         imitated policy instead of one of the untrained actors; the last critic loss."""
-        loss, self.critic_only = float("nan"), True
+        loss, self.critic_only = 0.0, True  # 0.0: no update (no transition stored)
         try:
             for _ in range(updates):
-                active = torch.from_numpy(self.buffer.size >= min(self.cfg.learning_starts, 32))
+                active = torch.from_numpy(self.buffer.size > 0)
                 if not active.any():
                     break
                 batch = self.buffer.sample(self.cfg.batch_size, self.rng)
