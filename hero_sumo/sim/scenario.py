@@ -322,7 +322,34 @@ def _read_net(net_file: Path) -> LaneGeometry:
         for k, ln in enumerate(sorted(siblings, key=lambda x: x.sumo_index)):
             if ln.index != k:
                 lanes[ln.id] = dataclasses.replace(ln, index=k)
+    _warn_junction_eaten(root, by_edge, net_file)
     return LaneGeometry(lanes)
+
+
+def _warn_junction_eaten(root, by_edge: dict[str, list[Lane]], net_file: Path) -> None:
+    """A ScenarioWarning naming the edges whose lanes are less than half as long as their nodes are
+    apart: netconvert's junction radius (4 m by default, the size of a whole road at robot scale)
+    turned the rest into the junction."""
+    nodes = {}
+    for j in root.iter("junction"):
+        try:
+            nodes[j.get("id")] = (float(j.get("x")), float(j.get("y")))
+        except (TypeError, ValueError):
+            continue
+    eaten = []
+    for edge in root.iter("edge"):
+        lanes_here = by_edge.get(edge.get("id"), [])
+        a, b = nodes.get(edge.get("from")), nodes.get(edge.get("to"))
+        if edge.get("function", "normal") != "normal" or not lanes_here or a is None or b is None:
+            continue
+        apart = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+        length = min(ln.length for ln in lanes_here)
+        if apart > 0.5 and length < 0.5 * apart:
+            eaten.append(f"'{edge.get('id')}' ({length:.2f} m of lane between nodes {apart:.2f} m apart)")
+    if eaten:
+        warnings.warn(f"{net_file}: edge(s) {', '.join(eaten)}: netconvert's junction radius (default 4 m, a whole road "
+                      "at robot scale) took the rest of them; rebuild the net with --default.junctions.radius 0.1 "
+                      "(README: scenario authoring)", ScenarioWarning, stacklevel=4)
 
 
 # vehicle classes a robot may be (SUMO's defaults are passenger); a lane allowing none of them is

@@ -1,6 +1,7 @@
 """Every bad input raises ScenarioError naming the file at fault, before SUMO starts; the process
 stays usable and a good scenario loads right after."""
 
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -196,6 +197,33 @@ def test_a_depart_pos_past_the_lane_end_points_at_the_junction_radius(tmp_path, 
     cfg = write_scenario(tmp_path, nets["straight"], LEARNER.replace('departPos="1.0"', 'departPos="12"'))
     e = _expect(cfg.name.replace(".sumocfg", ".rou.xml"), lambda: Scenario.load(cfg))
     assert "outside lane" in e.reason and "--default.junctions.radius 0.1" in e.reason
+
+
+def test_a_lane_a_junction_ate_is_explained_with_the_netconvert_flag_that_keeps_it(tmp_path):
+    """Three 5 m edges meeting at a junction: netconvert's default radius leaves 0.70 m of each."""
+    import subprocess
+    import sys
+
+    from hero_sumo.sim.scenario import ScenarioWarning
+    from tests.support.scenarios import build_net
+
+    edges = ''.join(f'<edge id="{e}" from="{a}" to="{b}" numLanes="2" width="0.3" speed="0.2" spreadType="center"/>'
+                    for e, a, b in (("e1", "a", "b"), ("e2", "b", "c"), ("e3", "b", "d")))
+    nodes = '<node id="a" x="0" y="0"/><node id="b" x="5" y="0"/><node id="c" x="5" y="5"/><node id="d" x="5" y="-5"/>'
+    net = build_net(tmp_path, "junction", edges, nodes)
+    cfg = write_scenario(tmp_path, net, LEARNER.replace('departPos="1.0"', 'departPos="0.3"'), route_edges="e1 e2")
+    with pytest.warns(ScenarioWarning, match=r"edge\(s\) 'e1' \(0.70 m of lane between nodes 5.00 m apart\).*"
+                                             r"--default.junctions.radius 0.1"):
+        Scenario.load(cfg)
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.scenario", "check", str(cfg)], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0 and "warning: " in res.stdout and "junction radius" in res.stdout
+    # the same net built with the README's flag: whole lanes, nothing to say
+    fixed = build_net(tmp_path / "fixed", "junction", edges, nodes, extra=("--default.junctions.radius", "0.1"))
+    cfg = write_scenario(fixed.parent, fixed, LEARNER.replace('departPos="1.0"', 'departPos="0.3"'), route_edges="e1 e2")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ScenarioWarning)
+        assert Scenario.load(cfg).geometry.lane_on_edge("e1", 0).length > 4.5
 
 
 def test_scenario_check_warns_of_a_blocker_with_no_learner_behind_it(tmp_path, nets):

@@ -19,14 +19,14 @@ ROBOT_VTYPES = """
 """
 
 
-def build_net(folder: Path, name: str, edges_xml: str, nodes_xml: str) -> Path:
+def build_net(folder: Path, name: str, edges_xml: str, nodes_xml: str, extra: tuple[str, ...] = ()) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / f"{name}.nod.xml").write_text(f"<nodes>{nodes_xml}</nodes>")
     (folder / f"{name}.edg.xml").write_text(f"<edges>{edges_xml}</edges>")
     out = folder / f"{name}.net.xml"
     subprocess.run(
         [sumo_binary("netconvert"), "-n", f"{name}.nod.xml", "-e", f"{name}.edg.xml", "-o", out.name,
-         "--offset.disable-normalization", "true", "--no-warnings", "true"],
+         "--offset.disable-normalization", "true", "--no-warnings", "true", *extra],
         cwd=folder, check=True, capture_output=True,
     )  # fmt: skip
     return out
