@@ -1,4 +1,5 @@
 """python benchmarks/memory.py [--episodes 1000] [--scenario merge_traffic] [--skills SKILLS.pt] [--json]
+   python benchmarks/memory.py --learner hero [--workers 1] ...   (stage 2: the learner and its rollout workers)
 
 Resident memory over many option-level episodes in one process: the leak-prone path of a long
 training run (every reset reloads SUMO and moves Bullet's bodies; SUMO's cars enter and leave, so
@@ -48,6 +49,11 @@ def main(argv=None) -> int:
                    help="keep another env open first, so the measured env's SUMO runs in a child process (its memory "
                         "is measured with this process's)")
     p.add_argument("--leak-mb", type=float, default=0.0, help="a leak on purpose, MB an episode (to check the check)")
+    p.add_argument("--learner", metavar="ALGO", help="train ALGO instead of running the rule policy: stage 2 as `train` "
+                                                  "runs it, the learner here and --workers rollout processes (the curve "
+                                                  "is the sum of all of them; the replay is kept small, so it is full "
+                                                  "before the warm-up ends)")
+    p.add_argument("--workers", type=int, default=1, help="with --learner: rollout worker processes")
     p.add_argument("--json", action="store_true", help="only the JSON line")
     args = p.parse_args(argv)
 
@@ -59,6 +65,8 @@ def main(argv=None) -> int:
     from hero_sumo.learn.skills import load_skills
     from hero_sumo.task.controllers import RulePolicy
 
+    if args.learner:
+        return _learner_curve(args)
     holder = None
     if args.child_sumo:  # this one holds the process's libsumo
         holder = hero_sumo.parallel_env(args.scenario, level="option", seed=0, camera_size=32)
@@ -103,6 +111,53 @@ def main(argv=None) -> int:
                       "growth_after_warmup_mb": round(growth, 1), "growth_per_episode_mb": round(per_episode, 3),
                       "limit_mb": args.limit_mb, "proxies_spawned": proxies, "child_sumo": child is not None,
                       "ok": growth < args.limit_mb, "seconds": round(time.perf_counter() - t0, 1)}))
+    return 0
+
+
+def _learner_curve(args) -> int:
+    """Stage 2 of ``args.learner`` through the rollout workers: the resident memory of this process
+    (the learner and its updates) plus every worker's (SUMO, Bullet, the skills, the weights it
+    restores each episode)."""
+    from hero_sumo.learn.run.config import make_config
+    from hero_sumo.learn.run.rollout import make_learner, option_env
+    from hero_sumo.learn.run.workers import RolloutCollector
+    from hero_sumo.learn.skills import load_skills
+
+    cfg = make_config(args.scenario, algo=args.learner, episodes=args.episodes, skills_file=args.skills,
+                      workers=args.workers, env={"camera_size": 32, "time_limit": args.time_limit},
+                      learner={"buffer_size": 128, "batch_size": 64, "learning_starts": 32, "batch_episodes": 2})
+    probe = option_env(None, load_skills(args.skills), cfg, seed=0)
+    learner = make_learner(cfg, probe)
+    probe.close()
+    collector = RolloutCollector(cfg, args.skills, args.workers)
+    curve, t0, leaked = [], time.perf_counter(), []
+    warm = min(args.warmup, args.episodes)
+    try:
+        collector.start(learner, 1)
+        for ep in range(1, args.episodes + 1):
+            collector.next_episode(learner, ep)
+            if args.leak_mb:
+                import mmap
+
+                block = mmap.mmap(-1, int(args.leak_mb * 2**20))
+                block.write(b"x" * len(block))
+                leaked.append(block)
+            if ep % args.every == 0 or ep in (1, warm, args.episodes):
+                pids = [w.proc.pid for w in collector.workers if w.proc.is_alive()]
+                curve.append([ep, round(rss_mb() + sum(rss_mb(pid) for pid in pids), 1)])
+                if not args.json:
+                    print(f"episode {ep:5d}  rss {curve[-1][1]:8.1f} MB  ({len(pids)} workers, "
+                          f"{time.perf_counter() - t0:.0f} s)", flush=True)
+        restarts = collector.restarts
+    finally:
+        collector.close()
+    at_warm = next(mb for ep, mb in curve if ep == warm)
+    growth = curve[-1][1] - at_warm
+    print(json.dumps({"episodes": args.episodes, "scenario": args.scenario, "learner": args.learner,
+                      "workers": args.workers, "curve": curve, "warmup": warm, "growth_after_warmup_mb": round(growth, 1),
+                      "growth_per_episode_mb": round(growth / max(args.episodes - warm, 1), 3), "limit_mb": args.limit_mb,
+                      "worker_restarts": restarts, "ok": growth < args.limit_mb,
+                      "seconds": round(time.perf_counter() - t0, 1)}))
     return 0
 
 

@@ -1,5 +1,6 @@
-"""Memory stays flat over many episodes in one process (the full curve: benchmarks/memory.py): a leak
-of 0.5 MB an episode fails, with SUMO in process and in a child process alike."""
+"""Memory stays flat over many episodes (the full curve: benchmarks/memory.py): a leak of 0.5 MB an
+episode fails, with SUMO in process and in a child process alike, and for a learner with its
+rollout worker."""
 
 import json
 import subprocess
@@ -24,6 +25,21 @@ def test_option_level_episodes_with_traffic_keep_the_resident_memory_flat(tiny_s
     assert r["child_sumo"] is child
     assert r["proxies_spawned"] > 40  # SUMO's cars entered and left, each with its Bullet proxy
     assert [ep for ep, _ in r["curve"]] == [1, 10, 20, 30, 40]
+    assert r["growth_per_episode_mb"] < 0.25 and r["ok"], r["curve"]
+
+
+def test_a_learner_and_its_rollout_worker_keep_the_resident_memory_flat(tiny_skills):
+    """Stage 2 as train runs it: HERO's updates here, a worker process restoring its weights every
+    episode; the curve sums both processes."""
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "memory.py"), "--skills", str(tiny_skills),
+                          "--learner", "hero", "--workers", "1", "--episodes", str(EPISODES), "--warmup", str(WARMUP),
+                          "--every", "10", "--limit-mb", str(LIMIT_MB), "--time-limit", "10", "--json"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r["learner"] == "hero" and r["workers"] == 1 and r["worker_restarts"] == 0
+    assert [ep for ep, _ in r["curve"]] == [1, 10, 20, 30, 40]
+    assert r["curve"][0][1] > 300  # both processes counted: torch, SUMO and Bullet in each
     assert r["growth_per_episode_mb"] < 0.25 and r["ok"], r["curve"]
 
 
