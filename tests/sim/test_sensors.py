@@ -157,20 +157,27 @@ def test_raster_camera_is_the_default_and_tinyrenderer_stays_available():
 # -- the lidar casts only the rays that can reach a body ------------------------------------------------
 
 
-def test_masked_lidar_reads_exactly_what_casting_every_ray_reads():
-    import hero_sumo
-
-    env = hero_sumo.parallel_env(MERGE, level="skill", seed=1, skill_sensors=("lidar",))
-    env.reset(seed=1)
+def _masked_against_every_ray(env, rounds: int, steps: int) -> int:
+    """Drive ``rounds`` times ``steps`` steps; after each, the masked scan must equal casting every
+    ray; the rays that hit something, summed."""
     cs = env.unwrapped.cosim
     hits = 0
-    for _ in range(15):
-        _drive(env, 6, seed=hits)
+    for k in range(rounds):
+        _drive(env, steps, seed=k)
         ids = list(env.agents)
         every = cs.lidar.scan([cs._bullet_poses[a] for a in ids])
         masked = cs.scan(ids)
         hits += int((every < 1.0).sum())
         np.testing.assert_array_equal(np.stack([masked[a] for a in ids]), every)
+    return hits
+
+
+def test_masked_lidar_reads_exactly_what_casting_every_ray_reads():
+    import hero_sumo
+
+    env = hero_sumo.parallel_env(MERGE, level="skill", seed=1, skill_sensors=("lidar",))
+    env.reset(seed=1)
+    hits = _masked_against_every_ray(env, 15, 6)
     env.close()
     assert hits > 100  # the robots saw each other and the blocker
 
@@ -182,16 +189,8 @@ def test_masked_lidar_on_a_crowded_generated_road_reads_what_casting_every_ray_r
     env = hero_sumo.parallel_env(straight_road(tmp_path, robots=10, vehicles=40), level="skill", seed=2,
                                  skill_sensors=("lidar",))
     env.reset(seed=2)
-    cs = env.unwrapped.cosim
-    assert len(env.agents) == 10 and len(cs.traffic) == 40
-    hits = 0
-    for k in range(6):
-        _drive(env, 4, seed=k)
-        ids = list(env.agents)
-        every = cs.lidar.scan([cs._bullet_poses[a] for a in ids])
-        masked = cs.scan(ids)
-        hits += int((every < 1.0).sum())
-        np.testing.assert_array_equal(np.stack([masked[a] for a in ids]), every)
+    assert len(env.agents) == 10 and len(env.unwrapped.cosim.traffic) == 40
+    hits = _masked_against_every_ray(env, 6, 4)
     env.close()
     assert hits > 500
 
