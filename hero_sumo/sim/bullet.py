@@ -53,6 +53,7 @@ class BulletWorld:
         self._layout_id = 0
         self._radius: dict[int, float] = {}  # body -> bounding radius in the ground plane
         self._proxy_xy: dict[int, tuple[float, float]] = {}  # where each proxy was last put
+        self._proxy_z: dict[int, float] = {}  # each proxy's height of centre (constant)
 
     # -- the road --------------------------------------------------------------------------
     def _build_ground(self) -> None:
@@ -112,16 +113,20 @@ class BulletWorld:
         col, vis = self._proxy_shapes[key]
         body = c.createMultiBody(0, col, vis, basePosition=[0, 0, h / 2 + 0.001])
         self.proxies[vid] = body
+        self._proxy_z[body] = h / 2 + 0.001
         self._read_visuals(body)
         self._radius[body] = math.hypot(length, width) / 2 + 0.01
         self._proxy_xy[body] = (0.0, 0.0)
 
     def move_proxy(self, vid: str, x: float, y: float, yaw: float) -> None:
         body = self.proxies[vid]
-        z = pybullet.getBasePositionAndOrientation(body, physicsClientId=self._cid)[0][2]
-        pybullet.resetBasePositionAndOrientation(body, [x, y, z], [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)],
+        pybullet.resetBasePositionAndOrientation(body, [x, y, self._proxy_z[body]], [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)],
                                                  physicsClientId=self._cid)
         self._proxy_xy[body] = (x, y)
+
+    def proxy_xy(self, vid: str) -> tuple[float, float]:
+        """Where Bullet has SUMO vehicle ``vid``'s proxy (x, y)."""
+        return self._proxy_xy[self.proxies[vid]]
 
     def remove_proxy(self, vid: str) -> None:
         body = self.proxies.pop(vid, None)
@@ -130,6 +135,7 @@ class BulletWorld:
             self._visuals.pop(body, None)
             self._radius.pop(body, None)
             self._proxy_xy.pop(body, None)
+            self._proxy_z.pop(body, None)
             self._layout = None
 
     def clear_proxies(self) -> None:

@@ -97,6 +97,11 @@ class CoSim:
         self.raster = RasterCamera(self.world.ground_view, camera)
         self.traffic: dict[str, VehicleState] = {}
         self._traffic_info: dict = {}
+        # SUMO's cars farther than this from every robot, in SUMO and in Bullet, keep their Bullet
+        # pose until one comes this near: beyond the camera's far plane and the lidar's range a body
+        # is neither seen nor touched, so the step is the same (tests/sim/test_cosim_scale.py) and
+        # costs what is near the robots, not the whole road's traffic. None: move every proxy.
+        self.proxy_reach: float | None = max(camera.far + abs(camera.mount_x), lidar.range) + 1.0
         self.time = 0.0
         self.learners: dict[str, LearnerState] = {}
         self._bullet_poses: dict[str, tuple[float, float, float]] = {}
@@ -189,12 +194,27 @@ class CoSim:
 
     # -- helpers ----------------------------------------------------------------------------
     def _predict_traffic(self) -> None:
-        """Move each proxy to where it will be at t+dt at constant velocity, so the robots' physics
-        meets SUMO's cars where they are going; the sync after SUMO's step corrects the guess."""
-        for vid, veh in self.traffic.items():
-            d = veh.speed * self.dt
-            bx, by = self.frame.to_bullet(veh.x + d * math.cos(veh.yaw), veh.y + d * math.sin(veh.yaw))
-            self.world.move_proxy(vid, bx, by, veh.yaw)
+        """Move each proxy near a robot to where it will be at t+dt at constant velocity, so the
+        robots' physics meets SUMO's cars where they are going; the sync after SUMO's step corrects
+        the guess."""
+        near = self._near_robots([(v.x - self.frame.origin_x, v.y - self.frame.origin_y) for v in self.traffic.values()],
+                                 list(self.traffic))
+        for (vid, veh), move in zip(self.traffic.items(), near, strict=True):
+            if move:
+                d = veh.speed * self.dt
+                bx, by = self.frame.to_bullet(veh.x + d * math.cos(veh.yaw), veh.y + d * math.sin(veh.yaw))
+                self.world.move_proxy(vid, bx, by, veh.yaw)
+
+    def _near_robots(self, points: list[tuple[float, float]], vids: list[str]) -> np.ndarray:
+        """Which proxies to move: those within ``proxy_reach`` of a robot at ``points`` (Bullet
+        coordinates, where SUMO has them) or where Bullet has them now."""
+        if self.proxy_reach is None or not points:
+            return np.ones(len(points), bool)
+        robots = np.array([self.world.robots[v].pose()[:2] for v in self.ids]).reshape(-1, 1, 2)
+        stale = np.array([self.world.proxy_xy(v) for v in vids]).reshape(1, -1, 2)
+        true = np.asarray(points, float).reshape(1, -1, 2)
+        reach2 = self.proxy_reach**2
+        return ((((true - robots) ** 2).sum(-1) <= reach2) | (((stale - robots) ** 2).sum(-1) <= reach2)).any(0)
 
     def _sync_traffic(self, state: SumoState) -> None:
         world = self.world
@@ -202,16 +222,22 @@ class CoSim:
         for vid in state.arrived:
             world.remove_proxy(vid)
             self._traffic_info.pop(vid, None)
+        fresh = set()
         for vid, info in state.departed.items():
             if vid not in world.proxies and vid in state.traffic:
                 world.spawn_proxy(vid, info.length, info.width, info.height, info.color)
-        traffic = {}
+                fresh.add(vid)  # placed where SUMO has it, near a robot or not
+        traffic, poses = {}, []
         for vid, (fx, fy, angle, speed, lane) in state.traffic.items():
             info = self._traffic_info[vid]
             bx, by, yaw = self.frame.sumo_to_bullet(fx, fy, angle, info.length)
-            world.move_proxy(vid, bx, by, yaw)
+            poses.append((vid, bx, by, yaw))
             x, y = self.frame.to_net(bx, by)
             traffic[vid] = VehicleState(x, y, yaw, speed, lane, info.length, info.width, info.type_id, info.color)
+        near = self._near_robots([(bx, by) for _, bx, by, _ in poses], [p[0] for p in poses])
+        for (vid, bx, by, yaw), move in zip(poses, near, strict=True):
+            if move or vid in fresh:
+                world.move_proxy(vid, bx, by, yaw)
         self.traffic = traffic
 
     SUMO_REPORT_MARGIN = 0.10  # m: a SUMO collision counts when the two are at most this much farther apart than touching
