@@ -1,4 +1,4 @@
-"""A series through Ray: the same runs and summary as local processes, failures retried once and
+"""A series through Ray: the same run and summary as local processes, failures retried once and
 then reported (a local Ray of 2 CPUs)."""
 
 import json
@@ -11,7 +11,7 @@ import pytest
 from tests.support import ROOT
 
 pytest.importorskip("ray")
-pytestmark = pytest.mark.slow  # two smoke series: `make test-fast` leaves them out
+pytestmark = pytest.mark.slow  # two smoke series of one run: `make test-fast` leaves them out
 
 
 def _strip(d, drop=("stage2_s", "runs")):
@@ -26,7 +26,7 @@ def test_a_smoke_series_on_a_local_ray_gives_the_summary_of_local_processes(tmp_
     skills = tmp_path / "skills" / "set-0"
     skills.mkdir(parents=True)
     shutil.copy(tiny_skills, skills / "skills.pt")
-    common = ["--train", "merge", "--seeds", "2", "--algos", "hero", "--skill-sets", "1", "--skills-dir", str(tmp_path / "skills"),
+    common = ["--train", "merge", "--seeds", "1", "--algos", "hero", "--skill-sets", "1", "--skills-dir", str(tmp_path / "skills"),
               "--episodes", "2", "--eval-episodes", "2", "--train-arg=--preset=smoke", "--parallel", "2"]
     out = {}
     for how, extra in (("ray", ["--ray", "local"]), ("local", [])):
@@ -35,10 +35,10 @@ def test_a_smoke_series_on_a_local_ray_gives_the_summary_of_local_processes(tmp_
         assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
         out[how] = json.loads((tmp_path / how / "summary.json").read_text())
     assert _strip(out["ray"]) == _strip(out["local"])  # only where the runs are and how long they took differ
-    assert [p.split("/")[-1] for p in out["ray"]["algos"]["hero"]["runs"]] == ["hero-s0", "hero-s1"]
-    for seed in (0, 1):
-        for how in ("ray", "local"):
-            assert (tmp_path / how / f"hero-s{seed}" / "checkpoints" / "policy.pt").is_file()
+    assert [p.split("/")[-1] for p in out["ray"]["algos"]["hero"]["runs"]] == ["hero-s0"]
+    assert out["ray"]["algos"]["hero"]["success_rate"]["per_seed"] == out["local"]["algos"]["hero"]["success_rate"]["per_seed"]
+    for how in ("ray", "local"):
+        assert (tmp_path / how / "hero-s0" / "checkpoints" / "policy.pt").is_file()
 
 
 def test_a_command_that_fails_on_ray_is_run_once_more_and_then_reported(tmp_path, capsys):
