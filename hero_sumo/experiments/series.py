@@ -166,7 +166,9 @@ def _run_commands_ray(cmds, address: str, parallel: int) -> None:
         raise RuntimeError("Ray is not installed: pip install 'hero_sumo[ray]'") from exc
     owns = not ray.is_initialized()
     if owns:
-        kw = {"num_cpus": parallel} if address == "local" else {"address": address}
+        # a local Ray's workers at the priority of the rest (Ray nices its workers to 15: beside any
+        # other busy process a run then took 15 times as long)
+        kw = {"num_cpus": parallel, "_system_config": {"worker_niceness": 0}} if address == "local" else {"address": address}
         ray.init(include_dashboard=False, log_to_driver=False, **kw)
     task = ray.remote(num_cpus=1, max_retries=0)(_command_task)
     cwd = os.getcwd()

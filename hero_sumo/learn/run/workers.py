@@ -352,7 +352,8 @@ class RayCollector(_OrderedCollector):
         self.ray = ray
         self.owns_ray = not ray.is_initialized()  # a Ray this collector started is shut down by close()
         if self.owns_ray:
-            ray.init(address=address, num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+            local = {"_system_config": {"worker_niceness": 0}} if address is None else {}  # not niced below the learner
+            ray.init(address=address, num_cpus=num_cpus, include_dashboard=False, log_to_driver=False, **local)
         self.failures_in_a_row = 0
         self.restarts = 0
         self.cfg, self.skills_path, self.n = cfg, str(skills_path), int(n_workers)
