@@ -46,6 +46,14 @@ def values_off(run_dir: Path, values: dict) -> list[str]:
     return [f"{k}={had.get(k)} not {v}" for k, v in values.items() if _differs(had.get(k), v)]
 
 
+def protocol(cfg: dict) -> str:
+    """How a run's stage 2 was trained, from its config.json: the curriculum and the exploration
+    floor (a run of before 0.3 has neither: "none", no floor)."""
+    floor = cfg.get("explore_floor") or [0.0, 0.0, 0.5]
+    floor_text = "no floor" if not any(floor[:2]) else f"floor {floor[0]:g}->{floor[1]:g} over {floor[2]:g}"
+    return f"curriculum {cfg.get('curriculum', 'none')}, {floor_text}, warm start {cfg.get('warm_start_episodes', 0)}"
+
+
 def load_runs(run_dirs: list[Path]) -> dict[str, list[dict]]:
     """Complete, evaluated runs grouped by method: seed, eval (best.pt), eval_last, dir."""
     groups: dict[str, list[dict]] = {}
@@ -56,7 +64,7 @@ def load_runs(run_dirs: list[Path]) -> dict[str, list[dict]]:
             continue  # trained, not evaluated (a tuning run)
         last = json.loads((d / "eval_last.json").read_text()) if (d / "eval_last.json").exists() else None
         groups.setdefault(cfg["algo"], []).append({"seed": cfg["seed"], "eval": ev, "last": last, "dir": d,
-                                                   "skills": cfg.get("skills_file"),
+                                                   "skills": cfg.get("skills_file"), "protocol": protocol(cfg),
                                                    "stage2_s": ev.get("timings", {}).get("stage2_s")})
     for runs in groups.values():
         runs.sort(key=lambda r: r["seed"])

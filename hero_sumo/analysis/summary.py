@@ -33,7 +33,7 @@ def summarize(run_dirs: list[Path], rule_rows: list[dict] | None = None) -> dict
         entry = {"seeds": [r["seed"] for r in runs], **block([r["eval"] for r in runs], seed=0),
                  "episodes": sorted({r["eval"]["episodes"] for r in runs}), "runs": [str(r["dir"]) for r in runs],
                  "checkpoint_episode": [r["eval"].get("checkpoint_episode") for r in runs],
-                 "stage2_s": [r["stage2_s"] for r in runs]}
+                 "stage2_s": [r["stage2_s"] for r in runs], "protocol": sorted({r["protocol"] for r in runs})}
         lasts = [r["last"] for r in runs if r["last"] is not None]
         if len(lasts) == len(runs):
             entry["last"] = {"seeds": entry["seeds"], **block(lasts, seed=1)}

@@ -73,6 +73,7 @@ def test_compare_writes_the_summary_a_reviewer_asks_for(tmp_path):
                                  "runs_use_chosen": {"hero": True, "idqn": False}}  # the fake runs hold no learner values
     hero, idqn, rule = (summary["algos"][a] for a in ("hero", "idqn", "rule"))
     assert hero["seeds"] == [0, 1, 2, 3, 4] and hero["success_rate"]["per_seed"] == [1.0, 0.95, 0.9, 1.0, 0.3]
+    assert hero["protocol"] == ["curriculum none, no floor, warm start 0"]  # config.json of before 0.3 names none
     for entry in (hero, idqn, rule, hero["last"], idqn["last"]):
         for m in ("success_rate", "collision_rate", "off_road_rate"):
             x = entry[m]

@@ -66,7 +66,9 @@ def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
     from hero_sumo.learn.checkpoints import safe_load
 
     assert safe_load(smoke_run / "checkpoints" / "best.pt")["episode"] in (2, 4)
-    assert {r["explore_floor"] for r in rows if r["stage"] == "option"} == {"0"}  # the default plan: no floor
+    # the default plan: the floor from 0.2 down to 0.05 over half the run, the partners scripted in episode 1
+    plan = [(float(r["explore_floor"]), r["scripted_partners"]) for r in rows if r["stage"] == "option"]
+    assert plan == [(0.2, "1"), (0.125, "0"), (0.05, "0"), (0.05, "0")]
     selection = json.loads((smoke_run / "skills_selection.json").read_text())
     assert {"score_cloned", "score_final"} <= set(selection)
     ev = json.loads((smoke_run / "eval.json").read_text())

@@ -18,8 +18,10 @@ def test_plan_of_an_episode_follows_the_floor_schedule_and_the_merger_first_stag
     floors = [episode_plan(cfg, e).floor for e in (1, 26, 51, 52, 100)]
     assert floors == pytest.approx([0.4, 0.25, 0.1, 0.1, 0.1])
     assert [episode_plan(cfg, e).scripted_partners for e in (1, 30, 31, 100)] == [True, True, False, False]
-    plain = make_config(str(MERGE), episodes=100)
+    plain = make_config(str(MERGE), episodes=100, curriculum="none", explore_floor=[0, 0, 1])
     assert episode_plan(plain, 1) == EpisodePlan(0.0, False)
+    default = make_config(str(MERGE), episodes=100)  # the merge ablation's choice
+    assert episode_plan(default, 1) == EpisodePlan(0.2, True) and episode_plan(default, 26) == EpisodePlan(0.125, False)
 
 
 @pytest.mark.parametrize("spec", ["merger_first", "none:0.5", "merger-first:x", "merger-first:1.5"])

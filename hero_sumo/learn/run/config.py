@@ -55,12 +55,14 @@ class TrainConfig:
     skills_env: dict = field(default_factory=dict)
     sac: SACConfig = field(default_factory=SACConfig)
     learner: dict = field(default_factory=dict)  # overrides of the algorithm's config dataclass
-    # stage 2's curriculum (learn/run/curriculum.py): "none" (everyone learns from episode 1) or
-    # "merger-first[:FRACTION]" (the rule policy drives the partners for that fraction of the run)
-    curriculum: str = "none"
+    # stage 2's curriculum (learn/run/curriculum.py): "none" (everyone learns from episode 1, the
+    # protocol of the series before 0.3) or "merger-first[:FRACTION]" (the rule policy drives the
+    # partners for that fraction of the run); the default is what the merge ablation chose
+    # (results/merge_ablation), with the floor below
+    curriculum: str = "merger-first"
     # the exploration floor ε of every learner that samples options: START, END, FRACTION (ε falls
     # from START to END over FRACTION of the episodes); 0, 0: none
-    explore_floor: list = field(default_factory=lambda: [0.0, 0.0, 0.5])
+    explore_floor: list = field(default_factory=lambda: [0.2, 0.05, 0.5])
 
     def __post_init__(self):
         from hero_sumo.learn.run.curriculum import check_floor, parse_curriculum
