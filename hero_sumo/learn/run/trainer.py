@@ -57,8 +57,11 @@ from hero_sumo.learn.skills import evaluate_skills, load_skills, save_skills, tr
 
 
 def _score(val: dict) -> float:
-    """Checkpoint selection: success, minus collisions, the reward breaking ties."""
-    return val["success_rate"] - val["collision_rate"] + 1e-3 * val["mean_episode_reward"]
+    """Checkpoint selection: success, minus the failures (collisions and leaving the road alike; before
+    0.3 only collisions counted, and a policy driving off the road in 90% of the episodes could be
+    chosen as best), the reward breaking ties."""
+    return (val["success_rate"] - val["collision_rate"] - val.get("off_road_rate", 0.0)
+            + 1e-3 * val["mean_episode_reward"])
 
 
 def _write_json(path: Path, obj) -> None:
