@@ -61,7 +61,7 @@ def _lc_rates(variant: str, seed: int) -> str:
     import csv
 
     d = HERE.parent / "merge" / f"hero-s{seed}" if variant == "before" else HERE / variant / f"hero-s{seed}"
-    if not (d / "metrics.csv").exists():
+    if not (d / "eval.json").exists():  # a run still training: nothing to report yet
         return "—"
     with open(d / "metrics.csv", newline="") as fh:
         rows = [r for r in csv.DictReader(fh) if r["stage"] == "option"]
