@@ -30,10 +30,11 @@ def test_option_level_episodes_with_traffic_keep_the_resident_memory_flat(tiny_s
 
 def test_a_learner_and_its_rollout_worker_keep_the_resident_memory_flat(tiny_skills):
     """Stage 2 as train runs it: HERO's updates here, a worker process restoring its weights every
-    episode; the curve sums both processes."""
+    episode; the curve sums both processes. The warm-up is 20 episodes: the learner's first updates
+    (optimiser state, autograd buffers) add about 12 MB once, somewhere in episodes 10-20."""
     out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "memory.py"), "--skills", str(tiny_skills),
-                          "--learner", "hero", "--workers", "1", "--episodes", str(EPISODES), "--warmup", str(WARMUP),
-                          "--every", "10", "--limit-mb", str(LIMIT_MB), "--time-limit", "10", "--json"], cwd=ROOT,
+                          "--learner", "hero", "--workers", "1", "--episodes", str(EPISODES), "--warmup", "20",
+                          "--every", "10", "--limit-mb", str(0.25 * (EPISODES - 20)), "--time-limit", "10", "--json"], cwd=ROOT,
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     r = json.loads(out.stdout.strip().splitlines()[-1])

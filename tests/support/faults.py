@@ -26,5 +26,5 @@ class FailingRayWorker:
     def __init__(self, *args):
         pass
 
-    def run(self, weights, seed):
+    def run(self, weights, seed, number):
         raise RuntimeError("this actor always fails")
