@@ -208,7 +208,7 @@ class CoSim:
     def _near_robots(self, points: list[tuple[float, float]], vids: list[str]) -> np.ndarray:
         """Which proxies to move: those within ``proxy_reach`` of a robot at ``points`` (Bullet
         coordinates, where SUMO has them) or where Bullet has them now."""
-        if self.proxy_reach is None or not points:
+        if self.proxy_reach is None or len(points) <= self.MOVE_ALL_BELOW:
             return np.ones(len(points), bool)
         robots = np.array([self.world.robots[v].pose()[:2] for v in self.ids]).reshape(-1, 1, 2)
         stale = np.array([self.world.proxy_xy(v) for v in vids]).reshape(1, -1, 2)
@@ -239,6 +239,8 @@ class CoSim:
             if move or vid in fresh:
                 world.move_proxy(vid, bx, by, yaw)
         self.traffic = traffic
+
+    MOVE_ALL_BELOW = 16  # with this few SUMO vehicles moving them all costs less than finding the near ones
 
     SUMO_REPORT_MARGIN = 0.10  # m: a SUMO collision counts when the two are at most this much farther apart than touching
 

@@ -28,6 +28,8 @@ class Lidar:
     body, runs only where it can hit.
     """
 
+    DENSE_PAIRS = 64  # up to this many (robot, body) pairs the mask is computed for all of them at once
+
     def __init__(self, client, config: LidarConfig = LidarConfig()):
         self.client = client
         self.config = config
@@ -70,7 +72,13 @@ class Lidar:
         dy = circles[None, :, 1] - p[:, None, 1]
         r = np.broadcast_to(circles[None, :, 2], dx.shape)
         dist = np.hypot(dx, dy)
-        robot, body = np.nonzero((dist - r <= cfg.range) & (dist >= 1e-9))  # the pairs in range, not a robot's own
+        in_range = (dist - r <= cfg.range) & (dist >= 1e-9)  # not a robot's own circle
+        if dx.size <= self.DENSE_PAIRS:  # few bodies: every pair at once is cheaper than selecting
+            half = np.where(dist <= r, np.pi, np.arcsin(np.clip(r / np.maximum(dist, 1e-12), 0.0, 1.0)) + 1e-9)
+            half = np.where(in_range, half, -1.0)
+            off = np.abs((ang[:, None, :] - np.arctan2(dy, dx)[..., None] + np.pi) % (2 * np.pi) - np.pi)  # (n, M, rays)
+            return (off <= half[..., None]).any(axis=1)
+        robot, body = np.nonzero(in_range)  # the pairs in range
         out = np.zeros(ang.shape, bool)
         if not len(robot):
             return out
@@ -78,5 +86,8 @@ class Lidar:
         half = np.where(d <= rr, np.pi, np.arcsin(np.clip(rr / np.maximum(d, 1e-12), 0.0, 1.0)) + 1e-9)
         bearing = np.arctan2(dy[robot, body], dx[robot, body])
         off = np.abs((ang[robot] - bearing[:, None] + np.pi) % (2 * np.pi) - np.pi)  # (pairs, rays)
-        np.logical_or.at(out, robot, off <= half[:, None])  # only pairs in range: the work grows with what is near
+        # only the pairs in range: the work grows with what is near each robot, not with the road's
+        # traffic; the pairs come ordered by robot, so each robot's rows are one run to OR together
+        rows, starts = np.unique(robot, return_index=True)
+        out[rows] = np.logical_or.reduceat(off <= half[:, None], starts, axis=0)
         return out
