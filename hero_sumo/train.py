@@ -85,14 +85,15 @@ def config_from_args(args):
     if args.curriculum is not None:
         overrides["curriculum"] = args.curriculum
     if args.explore_floor is not None:
-        try:  # START alone: a constant floor; START,END: over half the run
+        try:
             floor = [float(x) for x in args.explore_floor.split(",")]
         except ValueError:
-            floor = None
-        floor = {1: lambda f: [f[0], f[0], 1.0], 2: lambda f: [*f, 0.5], 3: lambda f: f}.get(len(floor or []), lambda f: None)(floor)
-        if floor is None:
+            floor = []
+        if not 1 <= len(floor) <= 3:
             raise ValueError(f"--explore-floor takes START[,END[,FRACTION]] (e.g. 0.2,0.05,0.5), got {args.explore_floor!r}")
-        overrides["explore_floor"] = floor
+        if len(floor) == 1:  # START alone: a constant floor
+            floor = [floor[0], floor[0], 1.0]
+        overrides["explore_floor"] = floor if len(floor) == 3 else [*floor, 0.5]  # START,END: over half the run
     if args.skills:
         overrides["skills_file"] = str(Path(args.skills).resolve())
     if args.skills_scenario:

@@ -110,6 +110,11 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
         """Whether ``agent`` chooses an option this step (only ever at the option level)."""
         return False
 
+    def outer_names(self, d: dict) -> dict:
+        """``d`` keyed by this env's agent ids, under the names the caller's env knows them by: the
+        same here; a wrapper that renames the agents maps them (``hero_sumo.envs.wrappers``)."""
+        return d
+
     def role(self, agent: str) -> str:
         """"merger" (it starts behind the blocker and must change lanes) or "partner"."""
         return "merger" if agent == self.merger else "partner"

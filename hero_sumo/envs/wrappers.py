@@ -49,7 +49,7 @@ class _Wrapper(ParallelEnv):
     def outer_names(self, d: dict) -> dict:
         """``d`` keyed by the unwrapped env's agent ids, keyed by this env's names (what a controller
         that reads ``unwrapped``, the rule policy, returns)."""
-        return self.env.outer_names(d) if hasattr(self.env, "outer_names") else d
+        return self.env.outer_names(d)
 
     def reset(self, seed=None, options=None):
         return self.env.reset(seed=seed, options=options)
@@ -150,7 +150,7 @@ class ScenarioMix(ParallelEnv):
         return self.current.unwrapped
 
     def outer_names(self, d: dict) -> dict:
-        return self.current.outer_names(d) if hasattr(self.current, "outer_names") else d
+        return self.current.outer_names(d)
 
     def observation_space(self, agent):
         return self.current.observation_space(agent)

@@ -13,6 +13,12 @@ from hero_sumo.learn.features import flatten_obs
 from hero_sumo.task.options import N_OPTIONS
 
 
+def linear_decay(start: float, end: float, t: float, span: float) -> float:
+    """``start`` falling linearly to ``end`` over ``span`` (at least 1), ``end`` from then on: every
+    schedule of stage 2 (IDQN's and COMA's ε, the exploration floor, the warm start's teacher term)."""
+    return end + (start - end) * max(0.0, 1.0 - t / max(1.0, span))
+
+
 class Learner(abc.ABC):
     """A set of per-agent (or central) networks over the option interface.
 
@@ -59,6 +65,11 @@ class Learner(abc.ABC):
         return {"buffer": self.buffer} if self.buffer is not None else {}
 
     # -- exploration ----------------------------------------------------------------------------------
+    def decayed(self, start: float, end: float, fraction: float) -> float:
+        """A schedule over the run: ``start`` to ``end`` over ``fraction`` of its episodes (600 when the
+        run's length is not set), at the episodes finished so far."""
+        return linear_decay(start, end, self.episodes, fraction * (self.budget_episodes or 600))
+
     def sample_options(self, probs: dict[str, np.ndarray], explore: bool) -> dict[str, int]:
         """An option per agent from its policy's probabilities: the argmax when not exploring, else
         a draw from (1 - ε) π + ε / |O| with ε the floor; ``last_logp`` holds the log-probability of

@@ -69,8 +69,7 @@ class COMA(Learner):
     @property
     def epsilon(self) -> float:
         c = self.cfg
-        span = max(1.0, c.epsilon_fraction * (self.budget_episodes or 600))
-        own = c.epsilon_finish + (c.epsilon_start - c.epsilon_finish) * max(0.0, 1.0 - self.episodes / span)
+        own = self.decayed(c.epsilon_start, c.epsilon_finish, c.epsilon_fraction)
         return max(own, self.option_floor)  # the run's exploration floor, where it is higher, is COMA's ε
 
     def _pi(self, obs: torch.Tensor, idx: int, floor: bool = True) -> torch.Tensor:

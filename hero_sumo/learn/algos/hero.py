@@ -375,8 +375,7 @@ class Hero(Learner):
 
     def bc_weight(self) -> float:
         """The weight of the cross-entropy to the teacher in the actor loss after a warm start."""
-        span = max(1.0, self.cfg.bc_fade * (self.budget_episodes or 600))
-        return self.cfg.bc_weight * max(0.0, 1.0 - self.episodes / span)
+        return self.decayed(self.cfg.bc_weight, 0.0, self.cfg.bc_fade)
 
     def fit_critic(self, updates: int) -> float:
         """A warm start's policy evaluation: ``updates`` critic-only updates on the replay (the

@@ -61,8 +61,7 @@ class IDQN(Learner):
     def epsilon(self) -> float:
         """ε after ``episodes`` of the run's ``budget_episodes``: it reaches its floor at the given fraction."""
         c = self.cfg
-        span = max(1.0, c.eps_decay_fraction * (self.budget_episodes or 600))
-        return c.eps_end + (c.eps_start - c.eps_end) * max(0.0, 1.0 - self.episodes / span)
+        return self.decayed(c.eps_start, c.eps_end, c.eps_decay_fraction)
 
     @torch.no_grad()
     def act(self, obs, deciding, explore: bool) -> dict[str, int]:

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hero_sumo.learn.base import linear_decay
+
 CURRICULA = ("none", "merger-first")
 
 
@@ -60,7 +62,6 @@ def check_floor(floor) -> tuple[float, float, float]:
 def episode_plan(cfg, episode: int) -> EpisodePlan:
     """The plan of stage-2 episode ``episode`` (1-based) of a run of ``cfg.episodes``."""
     start, end, frac = check_floor(cfg.explore_floor)
-    span = max(1.0, frac * cfg.episodes)
-    floor = end + (start - end) * max(0.0, 1.0 - (episode - 1) / span)
+    floor = linear_decay(start, end, episode - 1, frac * cfg.episodes)
     name, first = parse_curriculum(cfg.curriculum)
     return EpisodePlan(floor=floor, scripted_partners=name == "merger-first" and episode <= first * cfg.episodes)

@@ -54,14 +54,14 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
     while env.agents:
         deciding = [a for a in env.agents if infos[a]["needs_decision"]]
         if teacher is not None:
-            actions = {a: int(o) for a, o in _outer(env, teacher(env)).items() if a in deciding}
+            actions = {a: int(o) for a, o in env.outer_names(teacher(env)).items() if a in deciding}
             for a in deciding:
                 learner.store_demo(a, flat[a], actions[a])
         else:
             learning = [a for a in deciding if a not in scripted]
             actions = learner.act(flat, learning, explore) if learning else {}
             if len(learning) < len(deciding):
-                actions.update({a: int(o) for a, o in _outer(env, rule(env)).items() if a in scripted and a in deciding})
+                actions.update({a: int(o) for a, o in env.outer_names(rule(env)).items() if a in scripted and a in deciding})
         logp = getattr(learner, "last_logp", None) or {}  # the behaviour policy's, for on-policy learners
         running.update(actions)
         all_obs = np.concatenate([flat[b] for b in agents])  # centralised learners' state: everyone's latest view
@@ -94,11 +94,6 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
                 losses.setdefault(k, []).append(v)
     episode = next(iter(infos.values()))["episode"]
     return episode, {k: float(np.mean(v)) for k, v in losses.items()}
-
-
-def _outer(env, options: dict) -> dict:
-    """A controller's options (keyed by the unwrapped env's ids) under the names of ``env``."""
-    return env.outer_names(options) if hasattr(env, "outer_names") else options
 
 
 def evaluate_policy(env, learner, seeds) -> tuple[dict, list[dict]]:
