@@ -126,7 +126,7 @@ class _Layout:
             order.append(np.array(members))
         order = np.concatenate(order)
         hulls = order[nb:]
-        self.hull_colour = np.minimum(np.floor(albedo[hulls] * HULL_SHADE), 255).astype(int).tolist()
+        self.hull_colour = np.minimum(np.floor(albedo[hulls] * HULL_SHADE), 255).astype(np.uint8)  # (hulls, 3)
         self.order, self.n_points = order, start
         self.reach = np.concatenate(reach)
         self.body = parts.body[order]
@@ -142,7 +142,7 @@ class _Scene:
         corners = pos[:, None, :] + lay.box_local @ rot.transpose(0, 2, 1)  # (B, 8, 3)
         self.normals = _BOX_NORMALS[None] @ rot.transpose(0, 2, 1)  # (B, 6, 3)
         shade = np.minimum(np.floor(lay.box_albedo[:, None, :] * tiny_shade_factor(self.normals)[..., None]), 255)
-        self.colours = shade.astype(int).tolist()  # (B, 6) RGB
+        self.colours = shade.astype(np.uint8)  # (B, 6, 3) RGB
         self.face_anchor = corners[:, _BOX_FACES[:, 0]]  # (B, 6, 3): a corner of every face
         points = [corners.reshape(-1, 3)]
         for members, local in lay.groups:
@@ -160,15 +160,21 @@ def paint_polygons(images: np.ndarray, polys: list, colours: list, cams: list) -
     ``polys[j]`` (k_j, 2) of (col, row) goes on image ``cams[j]``; within one image a later polygon
     covers an earlier one (painter's order). All polygons are rasterised at once: per polygon and
     row, each edge bounds the columns inside from one side; the spans between the bounds are then
-    painted in order (a python loop over spans, cheaper than a per-pixel pass at these sizes)."""
+    expanded to their pixels, and each pixel takes the colour of the last polygon covering it."""
     lens = np.array([len(p) for p in polys], int)
     if not len(lens) or lens.max() < 3:
         return
-    h, w = images.shape[1:3]
     pts = np.zeros((len(polys), lens.max(), 2))
     for t, p in enumerate(polys):  # pad by repeating the last vertex: a zero edge bounds nothing
         if len(p):
             pts[t, : len(p)], pts[t, len(p):] = p, p[-1]
+    _paint(images, pts, lens, np.asarray(colours, np.uint8).reshape(-1, 3), np.asarray(cams, np.intp))
+
+
+def _paint(images: np.ndarray, pts: np.ndarray, lens: np.ndarray, colours: np.ndarray, cams: np.ndarray) -> None:
+    """:func:`paint_polygons` of polygons padded to one length: ``pts`` (T, V, 2), each padded by
+    repeating its last vertex, ``lens`` (T,) their true lengths, ``colours`` (T, 3), ``cams`` (T,)."""
+    h, w = images.shape[1:3]
     nxt = np.roll(pts, -1, axis=1)
     area = np.sum(pts[..., 0] * nxt[..., 1] - nxt[..., 0] * pts[..., 1], axis=1)
     keep = np.flatnonzero((np.abs(area) > 1e-9) & (lens >= 3))  # an edge-on face covers nothing
@@ -177,22 +183,40 @@ def paint_polygons(images: np.ndarray, polys: list, colours: list, cams: list) -
     pts, nxt = pts[keep], nxt[keep]
     sign = np.where(area[keep] > 0, 1.0, -1.0)[:, None]
     e = nxt - pts  # (T, V, 2) edges
+    # the rows each polygon can cover (a margin past its extent: those rows come out empty)
+    top = np.maximum(np.ceil(pts[..., 1].min(1) - 1e-6), 0).astype(np.intp)
+    bottom = np.minimum(np.floor(pts[..., 1].max(1) + 1e-6), h - 1).astype(np.intp)
+    count = np.maximum(bottom - top + 1, 0)
+    if not count.sum():
+        return
+    t = np.repeat(np.arange(len(keep)), count)  # one (polygon, row) pair per row it can cover
+    y = (np.arange(len(t)) - np.repeat(np.cumsum(count) - count, count) + top[t]).astype(np.float64)
     # inside: sign (ex (y - py) - ey (x - px)) >= 0  <=>  a x >= c, with a = -sign ey, c = a px + sign ex (py - y)
-    a = (-sign * e[..., 1])[:, :, None]  # (T, V, 1)
-    y = np.arange(h, dtype=np.float64)[None, None, :]
-    c = a * pts[..., 0:1] + (sign * e[..., 0])[:, :, None] * (pts[..., 1:2] - y) - 1e-9  # (T, V, H)
+    a = (-sign * e[..., 1])[t]  # (pairs, V)
+    c = a * pts[t, :, 0] + (sign * e[..., 0])[t] * (pts[t, :, 1] - y[:, None]) - 1e-9
     with np.errstate(divide="ignore", invalid="ignore"):
         bound = c / a
-    lo = np.ceil(np.where(a > 1e-12, bound, -np.inf).max(1) - 1e-9)  # (T, H) first column inside
+    lo = np.ceil(np.where(a > 1e-12, bound, -np.inf).max(1) - 1e-9)  # (pairs,) first column inside
     hi = np.floor(np.where(a < -1e-12, bound, np.inf).min(1) + 1e-9)  # last column inside
     flat = (np.abs(a) <= 1e-12) & (c > 0)  # an edge along the row that leaves this row outside
     hi[flat.any(1)] = -1
     lo, hi = np.maximum(lo, 0), np.minimum(hi, w - 1)
-    rows_of, rows = np.nonzero(lo <= hi)  # every nonempty span, in painter's order
-    start, stop = lo[rows_of, rows].astype(int).tolist(), (hi[rows_of, rows] + 1).astype(int).tolist()
-    which = keep[rows_of].tolist()
-    for j, r, c0, c1 in zip(which, rows.tolist(), start, stop, strict=True):
-        images[cams[j], r, c0:c1] = colours[j]
+    span = np.flatnonzero(lo <= hi)  # every nonempty span, polygon by polygon: painter's order
+    if not len(span):
+        return
+    start = lo[span].astype(np.intp)
+    length = hi[span].astype(np.intp) + 1 - start
+    which = keep[t[span]]
+    rows = y[span].astype(np.intp)
+    # every painted pixel of every span at once; a pixel takes the colour of the last polygon that
+    # covers it, the highest index among its spans (the order the polygons are given in)
+    first = (cams[which] * h + rows) * w + start  # each span's first pixel, flat
+    ends = np.cumsum(length)
+    pixel = np.repeat(first - (ends - length), length) + np.arange(ends[-1])
+    last = np.full(images.shape[0] * h * w, -1, np.intp)
+    np.maximum.at(last, pixel, np.repeat(which, length))
+    painted = np.flatnonzero(last >= 0)
+    images.reshape(-1, 3)[painted] = colours[last[painted]]
 
 
 class RasterCamera:
@@ -318,37 +342,48 @@ class RasterCamera:
         safe = cam.copy()
         safe[..., 2] = np.maximum(safe[..., 2], c.near)  # points behind the lens are only used clipped
         pix = self._project(safe)
-        front_all = front.all(axis=1).tolist()
-        if nb:  # backface culling, as TinyRenderer: a face is drawn when the eye is on its outer side
-            facing = (np.einsum("bfj,bfj->bf", scene.face_anchor, scene.normals)[None]
-                      < np.einsum("kj,bfj->kbf", eye, scene.normals)).tolist()
-        polys, colours, cams = [], [], []
-        for k in range(len(bases)):
-            items = np.nonzero(seen[k])[0]
-            pk, face = pix[k], facing[k] if nb else None
-            for i in items[np.argsort(-z[k, items], kind="stable")].tolist():
-                if i < nb:
-                    corners = slice(8 * i, 8 * i + 8)
-                    if front_all[k] or front[k, corners].all():
-                        box = pk[corners]
-                        for f in range(6):
-                            if face[i][f]:
-                                polys.append(box[_BOX_FACES[f]])
-                                colours.append(scene.colours[i][f])
-                                cams.append(k)
-                    else:
-                        box = cam[k, corners]
-                        for f in range(6):
-                            if face[i][f]:
-                                clipped = self._clip_near(box[_BOX_FACES[f]])
-                                if len(clipped) >= 3:
-                                    polys.append(self._project(clipped))
-                                    colours.append(scene.colours[i][f])
-                                    cams.append(k)
-                else:
-                    a, b = lay.hull_slices[i - nb]
-                    if front_all[k] or front[k, a:b].all():  # else a wheel or caster against the lens, hidden by its chassis
-                        polys.append(cv2.convexHull(pk[a:b].astype(np.float32))[:, 0].astype(np.float64))
-                        colours.append(lay.hull_colour[i - nb])
-                        cams.append(k)
-        paint_polygons(images, polys, colours, cams)
+        # every (camera, part) seen, far to near within each camera (ties in the parts' order)
+        ks, items = np.nonzero(seen)
+        order = np.lexsort((-z[ks, items], ks))
+        ks, items = ks[order], items[order]
+        rank = np.arange(len(ks))
+        # the polygons in blocks of one length: sort keys (8 per part: a box's faces in order),
+        # points (m, V, 2), colours (m, 3), cameras (m,)
+        keys, blocks, colours, cams = [], [], [], []
+
+        def add(key, points, colour, k):
+            keys.append(key), blocks.append(points), colours.append(colour), cams.append(k)
+
+        is_box = items < nb
+        if is_box.any():
+            bk, bi, br = ks[is_box], items[is_box], rank[is_box]
+            whole = front[bk[:, None], 8 * bi[:, None] + np.arange(8)].all(1)  # every corner before the lens
+            # backface culling, as TinyRenderer: a face is drawn when the eye is on its outer side
+            facing = (np.einsum("bfj,bfj->bf", scene.face_anchor[bi], scene.normals[bi])
+                      < np.einsum("pj,pfj->pf", eye[bk], scene.normals[bi]))  # (pairs, 6)
+            p, f = np.nonzero(facing & whole[:, None])
+            add(br[p] * 8 + f, pix[bk[p, None], 8 * bi[p, None] + _BOX_FACES[f]], scene.colours[bi[p], f], bk[p])
+            for q in np.flatnonzero(~whole).tolist():  # a box across the near plane: its faces clipped
+                box = cam[bk[q], 8 * bi[q] + np.arange(8)]
+                for f in np.flatnonzero(facing[q]).tolist():
+                    clipped = self._clip_near(box[_BOX_FACES[f]])
+                    if len(clipped) >= 3:
+                        add([br[q] * 8 + f], self._project(clipped)[None], scene.colours[bi[q], f][None], [bk[q]])
+        for q in np.flatnonzero(~is_box).tolist():
+            k, hull = int(ks[q]), int(items[q]) - nb
+            a, b = lay.hull_slices[hull]
+            if front[k, a:b].all():  # else a wheel or caster against the lens, hidden by its chassis
+                points = cv2.convexHull(pix[k, a:b].astype(np.float32))[:, 0].astype(np.float64)
+                add([rank[q] * 8], points[None], lay.hull_colour[hull][None], [k])
+        if not blocks:
+            return
+        lens = np.concatenate([np.full(len(b), b.shape[1]) for b in blocks])
+        if not len(lens):
+            return
+        pts = np.zeros((len(lens), int(lens.max()), 2))
+        t = 0
+        for b in blocks:  # each padded to the longest by repeating its last vertex
+            pts[t : t + len(b), : b.shape[1]], pts[t : t + len(b), b.shape[1]:] = b, b[:, -1:]
+            t += len(b)
+        order = np.argsort(np.concatenate(keys), kind="stable")
+        _paint(images, pts[order], lens[order], np.concatenate(colours)[order], np.concatenate(cams).astype(np.intp)[order])
