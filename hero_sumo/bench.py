@@ -33,7 +33,7 @@ SENSORS = {"none": (), "lidar": ("lidar",), "camera": ("camera",), "both": ("cam
 
 
 def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int = 64, rays: int = 360,
-        lidar_threads: int = 0, sensors: str = "both", renderer: str = "raster") -> dict:
+        lidar_threads: int = 0, sensors: str = "both", renderer: str = "raster", lidar_cast: str = "bullet") -> dict:
     """Skill-level env steps/s with the given sensors read every step, against the floor of its
     components: Bullet physics, the sensors and SUMO, each call timed on its own inside the same
     steps (so on the very states the run visits); the rest is the env's own overhead."""
@@ -43,7 +43,7 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
         raise ValueError(f"sensors must be one of {', '.join(SENSORS)}, got {sensors!r}")
     used = SENSORS[sensors]
     env = parallel_env(scenario, level="skill", seed=seed, camera_size=camera, lidar_rays=rays, time_limit=10**6,
-                       lidar_threads=lidar_threads, skill_sensors=used, camera_renderer=renderer)
+                       lidar_threads=lidar_threads, skill_sensors=used, camera_renderer=renderer, lidar_cast=lidar_cast)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     cs = env.unwrapped.cosim
@@ -94,7 +94,7 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
         "components": ms,
         "config": {"scenario": str(scenario), "steps": steps, "agents": len(agents), "sensors": sensors,
                    "camera": f"{camera}x{camera}" if "camera" in used else None, "renderer": renderer if "camera" in used else None,
-                   "lidar_rays": rays if "lidar" in used else None, "dt": cs.dt, "physics_hz": env.unwrapped.cfg.physics_hz},
+                   "lidar_rays": rays if "lidar" in used else None, "lidar_cast": lidar_cast if "lidar" in used else None, "dt": cs.dt, "physics_hz": env.unwrapped.cfg.physics_hz},
     }
 
 
@@ -258,6 +258,8 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=1, help="also measure N worker processes at once against one")
     p.add_argument("--sensors", choices=list(SENSORS), default="both", help="which sensors every step reads (default both)")
     p.add_argument("--renderer", choices=["raster", "tiny"], default="raster", help="camera renderer (tiny: TinyRenderer)")
+    p.add_argument("--lidar-cast", choices=["bullet", "boxes"], default="bullet",
+                   help="lidar rays by Bullet's rayTestBatch or against the collision boxes in numpy")
     p.add_argument("--robots", type=int, help="bench a generated straight 4-lane road with this many robots instead "
                                              "of SCENARIO (hero_sumo.sim.generate)")
     p.add_argument("--vehicles", type=int, default=0, help="with --robots: SUMO vehicles ahead of the robots")
@@ -301,7 +303,7 @@ def main(argv=None) -> int:
         tmp = tempfile.TemporaryDirectory(prefix="hero_sumo_bench_")
         args.scenario = str(straight_road(tmp.name, robots=args.robots, vehicles=args.vehicles))
     try:
-        r = run(args.scenario, steps=args.steps, seed=args.seed, sensors=args.sensors, renderer=args.renderer)
+        r = run(args.scenario, steps=args.steps, seed=args.seed, sensors=args.sensors, renderer=args.renderer, lidar_cast=args.lidar_cast)
         r["config"].update(robots=args.robots, vehicles=args.vehicles if args.robots is not None else None)
         r["reset_ms"] = reset_times(args.scenario)
         if args.workers > 1:

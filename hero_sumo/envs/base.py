@@ -137,7 +137,7 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
         c = self.cfg
         self.cosim = CoSim(
             self.scenario, physics_hz=c.physics_hz,
-            lidar=LidarConfig(rays=c.lidar_rays, range=c.lidar_range, threads=c.lidar_threads),
+            lidar=LidarConfig(rays=c.lidar_rays, range=c.lidar_range, threads=c.lidar_threads, cast=c.lidar_cast),
             camera=CameraConfig(width=c.camera_size, height=c.camera_size),
             sumo_backend=c.sumo_backend, sumo_warnings=c.sumo_warnings, camera_renderer=c.camera_renderer,
         )  # fmt: skip
@@ -320,10 +320,12 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
         ahead = (m.x - b.x) * math.cos(b.yaw) + (m.y - b.y) * math.sin(b.yaw)
         return bool(ahead > (b.length + self.cosim.specs[self.merger].length) / 2)
 
-    def _lane_onehot(self, me) -> np.ndarray:
+    def _lane_onehot(self, me, index: int | None = None) -> np.ndarray:
+        """One-hot of ``me``'s lane (or of lane ``index``); zeros off every lane."""
+        index = me.lane_index if index is None else index
         v = np.zeros(self.n_lanes, np.float32)
-        if 0 <= me.lane_index < self.n_lanes:
-            v[me.lane_index] = 1.0
+        if 0 <= index < self.n_lanes:
+            v[index] = 1.0
         return v
 
     def _option_onehot(self, agent) -> np.ndarray:
@@ -343,7 +345,9 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
         learners = self.cosim.learners
         obs = {}
         for a in ids:
+            state = self.option_states.get(a)
             o = {"speed": np.array([learners[a].speed], np.float32), "lane": self._lane_onehot(learners[a]),
+                 "target_lane": self._lane_onehot(None, state.lane_index if state else -1),
                  "option": self._option_onehot(a),
                  "direction": np.array([self.option_states[a].direction if self.option_states.get(a) else 0], np.float32)}
             if a in images:

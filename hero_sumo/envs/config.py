@@ -37,6 +37,7 @@ class EnvConfig:
     lidar_rays: int = 360
     lidar_range: float = 1.5
     lidar_threads: int = 0
+    lidar_cast: str = "bullet"  # "bullet": Bullet's rayTestBatch; "boxes": against the bodies' collision boxes in numpy (faster, see LidarConfig)
     observe_others: bool = False  # option level: add the others' last options to s_h (a variant; not the paper's)
     observe_motion: bool = False  # option level: add the lidar of the agent's previous decision (motion; a variant)
     sumo_backend: str = "auto"
@@ -88,6 +89,16 @@ def _typed(owner: str, name: str, value, hint):
     return value
 
 
+def typed_options(owner: str, values: dict, cls) -> dict:
+    """``values`` as the types of dataclass ``cls``'s fields (e.g. ``--sac`` options of SACConfig);
+    an unknown name or a value of the wrong type raises a ValueError naming it and what is valid."""
+    hints = _hints(cls)
+    unknown = sorted(set(values) - set(hints))
+    if unknown:
+        raise ValueError(f"unknown {owner} option(s) {', '.join(unknown)}; valid: {', '.join(sorted(hints))}")
+    return {name: _typed(owner, name, value, hints[name]) for name, value in values.items()}
+
+
 def make_config(**kwargs) -> EnvConfig:
     """An :class:`EnvConfig` from flat ``name=value`` pairs (the reward's and the randomisation's
     names included, or ``reward=`` / ``randomisation=`` as a dict or dataclass). Unknown names and
@@ -127,8 +138,8 @@ def make_config(**kwargs) -> EnvConfig:
     bad = sorted(set(top.get("skill_sensors", ())) - {"camera", "lidar"})
     if bad:
         raise ValueError(f"skill_sensors may hold 'camera' and 'lidar', got {', '.join(map(repr, bad))}")
-    for name in ("camera_renderer", "sumo_backend"):
-        allowed = {"camera_renderer": ("raster", "tiny"), "sumo_backend": ("auto", "local", "process")}[name]
+    choices = {"camera_renderer": ("raster", "tiny"), "sumo_backend": ("auto", "local", "process"), "lidar_cast": ("bullet", "boxes")}
+    for name, allowed in choices.items():
         if name in top and top[name] not in allowed:
             raise ValueError(f"env option {name} takes one of {', '.join(allowed)}, got {top[name]!r}")
     return EnvConfig(**top)

@@ -52,8 +52,14 @@ class BulletWorld:
         self._layout: tuple | None = None
         self._layout_id = 0
         self._radius: dict[int, float] = {}  # body -> bounding radius in the ground plane
-        self._proxy_xy: dict[int, tuple[float, float]] = {}  # where each proxy was last put
-        self._proxy_z: dict[int, float] = {}  # each proxy's height of centre (constant)
+        self._proxy_pose: dict[int, tuple[float, float, float]] = {}  # where each proxy was last put: x, y, yaw
+        self._proxy_box: dict[int, tuple[float, float, float, float]] = {}  # its centre's height and half extents (constant)
+        # the collision boxes the lidar casts against: body -> (centre offsets (k, 3) and rotations
+        # (k, 3, 3) in the base's frame, half extents (k, 3)); and the parts of the robots that are
+        # not boxes, as heights above the ground (low, high) and whether their body's boxes cover them in plan
+        self._boxes: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._other_shapes: list[tuple[float, float, bool]] = []
+        self._boxes_only = True  # every robot's base is made of boxes
 
     # -- the road --------------------------------------------------------------------------
     def _build_ground(self) -> None:
@@ -85,7 +91,64 @@ class BulletWorld:
         self.robots[name] = robot
         self._read_visuals(robot.body)
         self._radius[robot.body] = self._bounding_radius(robot.body)
+        self._read_collision_boxes(robot.body)
         return robot
+
+    # Bullet pads the bounds of a part that is not a box by its collision margin (URDF cylinders load
+    # as convex meshes with 3 mm): a part this close to its body's boxes in plan counts as covered
+    LIDAR_PAD = 0.005
+
+    def _read_collision_boxes(self, body: int) -> None:
+        """The base's collision boxes (what the lidar meets of a robot), and for every other part
+        its heights and whether those boxes cover it in plan (read in the pose it was loaded in:
+        level, at its spawn height)."""
+        c = self.client
+        offs, rots, halves = [], [], []
+        for shape in c.getCollisionShapeData(body, -1):
+            if shape[2] != pybullet.GEOM_BOX:
+                self._boxes_only = False
+                continue
+            offs.append(shape[5])
+            rots.append(np.reshape(c.getMatrixFromQuaternion(shape[6]), (3, 3)))
+            halves.append(np.asarray(shape[3][:3], float) / 2)
+        self._boxes[body] = (np.array(offs, float).reshape(-1, 3), np.array(rots).reshape(-1, 3, 3), np.array(halves).reshape(-1, 3))
+        lo_box, hi_box = c.getAABB(body, -1)  # exact for a box
+        pad = self.LIDAR_PAD
+        for link in range(c.getNumJoints(body)):
+            lo, hi = c.getAABB(body, link)
+            inside = lo[0] >= lo_box[0] - pad and hi[0] <= hi_box[0] + pad and lo[1] >= lo_box[1] - pad and hi[1] <= hi_box[1] + pad
+            self._other_shapes.append((lo[2], hi[2], inside))
+
+    def lidar_boxes(self, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """Every box a horizontal ray at ``height`` can meet, where Bullet has it now: centres
+        (M, 3), rotations (M, 3, 3) local -> world, half extents (M, 3), bodies (M,). None when some
+        part of a robot that is not a box reaches that height outside its boxes in plan, or a robot's
+        base is not made of boxes (then only Bullet's own ray test is exact)."""
+        cid = self._cid
+        if not self._boxes_only or any(lo <= height <= hi and not inside for lo, hi, inside in self._other_shapes):
+            return None
+        centres, rots, halves, bodies = [], [], [], []
+        for robot in self.robots.values():
+            p, q = pybullet.getBasePositionAndOrientation(robot.body, physicsClientId=cid)
+            r = np.reshape(pybullet.getMatrixFromQuaternion(q, physicsClientId=cid), (3, 3))
+            off, rot, half = self._boxes[robot.body]
+            centres.append(np.asarray(p) + off @ r.T)
+            rots.append(r @ rot)
+            halves.append(half)
+            bodies.append(np.full(len(half), robot.body))
+        if self.proxies:
+            ids = list(self.proxies.values())
+            pose, box = np.array([self._proxy_pose[b] for b in ids]), np.array([self._proxy_box[b] for b in ids])
+            cy, sy = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+            r = np.zeros((len(ids), 3, 3))
+            r[:, 0, 0], r[:, 0, 1], r[:, 1, 0], r[:, 1, 1], r[:, 2, 2] = cy, -sy, sy, cy, 1.0
+            centres.append(np.c_[pose[:, :2], box[:, 0]])
+            rots.append(r)
+            halves.append(box[:, 1:])
+            bodies.append(np.array(ids))
+        if not centres:
+            return np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros(0, int)
+        return np.concatenate(centres), np.concatenate(rots), np.concatenate(halves), np.concatenate(bodies)
 
     def _bounding_radius(self, body: int) -> float:
         """A radius around the base's origin that holds every link of the body in the ground plane,
@@ -113,20 +176,20 @@ class BulletWorld:
         col, vis = self._proxy_shapes[key]
         body = c.createMultiBody(0, col, vis, basePosition=[0, 0, h / 2 + 0.001])
         self.proxies[vid] = body
-        self._proxy_z[body] = h / 2 + 0.001
+        self._proxy_box[body] = (h / 2 + 0.001, length / 2, width / 2, h / 2)
         self._read_visuals(body)
         self._radius[body] = math.hypot(length, width) / 2 + 0.01
-        self._proxy_xy[body] = (0.0, 0.0)
+        self._proxy_pose[body] = (0.0, 0.0, 0.0)
 
     def move_proxy(self, vid: str, x: float, y: float, yaw: float) -> None:
         body = self.proxies[vid]
-        pybullet.resetBasePositionAndOrientation(body, [x, y, self._proxy_z[body]], [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)],
+        pybullet.resetBasePositionAndOrientation(body, [x, y, self._proxy_box[body][0]], [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)],
                                                  physicsClientId=self._cid)
-        self._proxy_xy[body] = (x, y)
+        self._proxy_pose[body] = (x, y, yaw)
 
     def proxy_xy(self, vid: str) -> tuple[float, float]:
         """Where Bullet has SUMO vehicle ``vid``'s proxy (x, y)."""
-        return self._proxy_xy[self.proxies[vid]]
+        return self._proxy_pose[self.proxies[vid]][:2]
 
     def remove_proxy(self, vid: str) -> None:
         body = self.proxies.pop(vid, None)
@@ -134,8 +197,8 @@ class BulletWorld:
             self.client.removeBody(body)
             self._visuals.pop(body, None)
             self._radius.pop(body, None)
-            self._proxy_xy.pop(body, None)
-            self._proxy_z.pop(body, None)
+            self._proxy_pose.pop(body, None)
+            self._proxy_box.pop(body, None)
             self._layout = None
 
     def clear_proxies(self) -> None:
@@ -203,7 +266,7 @@ class BulletWorld:
             (x, y, _), _ = pybullet.getBasePositionAndOrientation(robot.body, physicsClientId=self._cid)
             out.append((x, y, self._radius[robot.body], robot.body))
         for body in self.proxies.values():
-            out.append((*self._proxy_xy[body], self._radius[body], body))
+            out.append((*self._proxy_pose[body][:2], self._radius[body], body))
         return out
 
     # -- time ------------------------------------------------------------------------------

@@ -162,10 +162,15 @@ class CoSim:
 
     # -- sensors on demand ------------------------------------------------------------------
     def scan(self, ids: list[str]) -> dict[str, np.ndarray]:
-        """Normalised lidar readings for the given learners, one ray batch for all of them."""
+        """Normalised lidar readings for the given learners, all at once (``LidarConfig.cast``)."""
         if not ids:
             return {}
-        rows = self.lidar.scan([self._bullet_poses[v] for v in ids], self.world.obstacle_circles())
+        poses = [self._bullet_poses[v] for v in ids]
+        boxes = self.world.lidar_boxes(self.lidar.config.height) if self.lidar.config.cast == "boxes" else None
+        if boxes is None:  # Bullet's own ray test (asked for, or a robot with parts outside its boxes)
+            rows = self.lidar.scan(poses, self.world.obstacle_circles())
+        else:
+            rows = self.lidar.scan_boxes(poses, boxes, [self.world.robots[v].body for v in ids])
         return dict(zip(ids, rows, strict=True))
 
     def images(self, ids: list[str]) -> dict[str, np.ndarray]:

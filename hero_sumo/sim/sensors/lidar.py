@@ -1,4 +1,5 @@
-"""A 2-D lidar rendered by PyBullet: one ``rayTestBatch`` for all robots, in Bullet's frame."""
+"""A 2-D lidar in Bullet's world: the rays cast against the collision boxes of Bullet's bodies where
+Bullet has them (exact slab tests in numpy), or by Bullet's own ``rayTestBatch``, the reference."""
 
 from __future__ import annotations
 
@@ -9,6 +10,11 @@ import numpy as np
 _MAX_BATCH = 16384  # pybullet's MAX_RAY_INTERSECTION_BATCH_SIZE
 
 
+def _half_angle(dist: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Half the angle a circle of ``radius`` at ``dist`` subtends (pi from inside it), a hair wide."""
+    return np.where(dist <= radius, np.pi, np.arcsin(np.clip(radius / np.maximum(dist, 1e-12), 0.0, 1.0)) + 1e-9)
+
+
 @dataclass(frozen=True)
 class LidarConfig:
     rays: int = 360  # ray k points at yaw + 2*pi*k/rays (k = 0 straight ahead, counter-clockwise)
@@ -16,21 +22,31 @@ class LidarConfig:
     height: float = 0.05  # metres above the ground: the height of the robots' and proxies' bodies
     start_radius: float = 0.13  # rays start outside the robot's own body (half diagonal 0.125 m)
     threads: int = 0  # rayTestBatch threads: 0 = all cores; rollout workers use 1
+    cast: str = "bullet"  # "bullet": rayTestBatch; "boxes": against the bodies' collision boxes in numpy
 
 
 class Lidar:
     """A 2-D lidar: rays in the horizontal plane at ``height``, from ``start_radius`` out to
-    ``range`` around each robot, cast by Bullet's ``rayTestBatch`` in one batch for all robots.
+    ``range`` around each robot.
 
-    Given circles that enclose every body a ray can hit (``obstacles``), only the rays that pass
-    through one of them are cast: the others read 1.0 either way, so the scan equals casting every
-    ray (tests/sim/test_sensors.py), and Bullet's narrow phase, microseconds per ray that reaches a
+    :meth:`scan` casts them with Bullet's ``rayTestBatch`` in one batch for all robots. Given
+    circles that enclose every body a ray can hit (``obstacles``), only the rays that pass through
+    one of them are cast: the others read 1.0 either way, so the scan equals casting every ray
+    (tests/sim/test_sensors.py), and Bullet's narrow phase, microseconds per ray that reaches a
     body, runs only where it can hit.
+
+    :meth:`scan_boxes` casts them against the collision boxes of the bodies in numpy (the robots'
+    chassis and SUMO's cars' proxies are boxes, posed as Bullet has them), a slab test per ray and
+    box in range, without a narrow phase per ray: 0.93 of the rays that hit read what
+    ``rayTestBatch`` reads within a millimetre on driven scenes, 0.99 within 5 mm (Bullet's own test
+    is off near box edges, and its wheels' hull margin stands 3 mm out; tests/sim/test_lidar_boxes.py).
     """
 
     DENSE_PAIRS = 64  # up to this many (robot, body) pairs the mask is computed for all of them at once
 
     def __init__(self, client, config: LidarConfig = LidarConfig()):
+        if config.cast not in ("boxes", "bullet"):
+            raise ValueError(f"LidarConfig.cast must be 'boxes' or 'bullet', got {config.cast!r}")
         self.client = client
         self.config = config
         self._angles = 2 * np.pi * np.arange(config.rays) / config.rays
@@ -62,6 +78,50 @@ class Lidar:
             out[rows, cols] = (cfg.start_radius + frac * (cfg.range - cfg.start_radius)) / cfg.range
         return out.astype(np.float32)
 
+    def scan_boxes(self, poses: list[tuple[float, float, float]], boxes, own: list[int] | None = None) -> np.ndarray:
+        """:meth:`scan`'s readings, cast against ``boxes`` = (centres (M, 3), rotations (M, 3, 3)
+        local -> world, half extents (M, 3), bodies (M,)) in Bullet's frame; ``own[k]``: the body
+        of the robot at ``poses[k]``, whose boxes its rays leave alone."""
+        cfg = self.config
+        p = np.asarray(poses, dtype=float).reshape(-1, 3)
+        out = np.ones((len(p), cfg.rays))
+        centres, rots, halves, bodies = boxes
+        if not len(p) or not len(centres):
+            return out.astype(np.float32)
+        flat = centres[None, :, :2] - p[:, None, :2]  # (n, M)
+        dist = np.hypot(flat[..., 0], flat[..., 1])
+        reach = np.linalg.norm(halves, axis=1)[None]  # a sphere around each box
+        near = dist - reach <= cfg.range
+        if own is not None:
+            near &= np.asarray(bodies)[None, :] != np.asarray(own)[:, None]
+        robot, box = np.nonzero(near)
+        if not len(robot):
+            return out.astype(np.float32)
+        # the rays of each (robot, box) pair that point into the box's sphere: [first, first + count)
+        d, rr = dist[robot, box], reach[0, box]
+        half = _half_angle(d, rr)
+        bearing = np.arctan2(flat[robot, box, 1], flat[robot, box, 0]) - p[robot, 2]
+        step = 2 * np.pi / cfg.rays
+        first = np.ceil((bearing - half) / step).astype(np.intp)
+        count = np.minimum(np.floor((bearing + half) / step).astype(np.intp) - first + 1, cfg.rays)
+        pair = np.repeat(np.arange(len(robot)), count)
+        ray = (np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count) + first[pair]) % cfg.rays
+        ang = p[robot[pair], 2] + self._angles[ray]
+        b = box[pair]
+        r = rots[b]  # (casts, 3, 3)
+        origin = np.concatenate([p[robot[pair], :2], np.full((len(pair), 1), cfg.height)], 1) - centres[b]
+        o = np.einsum("pj,pjk->pk", origin, r)  # the ray's origin in the box's frame
+        dl = np.cos(ang)[:, None] * r[:, 0, :] + np.sin(ang)[:, None] * r[:, 1, :]  # and its direction
+        h = halves[b]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (-h - o) / dl, (h - o) / dl
+        entry = np.fmax.reduce(np.fmin(t1, t2), axis=-1)  # a slab the ray runs along: +-inf, or nan on its face
+        leave = np.fmin.reduce(np.fmax(t1, t2), axis=-1)
+        # as rayTestBatch: a ray that starts inside a box (a body pressed against the robot) does not see it
+        hit = (leave >= entry) & (entry >= cfg.start_radius) & (entry <= cfg.range)
+        np.minimum.at(out, (robot[pair], ray), np.where(hit, entry, cfg.range) / cfg.range)
+        return out.astype(np.float32)
+
     def _reachable(self, p: np.ndarray, ang: np.ndarray, circles: np.ndarray) -> np.ndarray:
         """(n, rays): the rays whose direction passes through some other body's circle in range."""
         cfg = self.config
@@ -74,7 +134,7 @@ class Lidar:
         dist = np.hypot(dx, dy)
         in_range = (dist - r <= cfg.range) & (dist >= 1e-9)  # not a robot's own circle
         if dx.size <= self.DENSE_PAIRS:  # few bodies: every pair at once is cheaper than selecting
-            half = np.where(dist <= r, np.pi, np.arcsin(np.clip(r / np.maximum(dist, 1e-12), 0.0, 1.0)) + 1e-9)
+            half = _half_angle(dist, r)
             half = np.where(in_range, half, -1.0)
             off = np.abs((ang[:, None, :] - np.arctan2(dy, dx)[..., None] + np.pi) % (2 * np.pi) - np.pi)  # (n, M, rays)
             return (off <= half[..., None]).any(axis=1)
@@ -83,7 +143,7 @@ class Lidar:
         if not len(robot):
             return out
         d, rr = dist[robot, body], r[robot, body]
-        half = np.where(d <= rr, np.pi, np.arcsin(np.clip(rr / np.maximum(d, 1e-12), 0.0, 1.0)) + 1e-9)
+        half = _half_angle(d, rr)
         bearing = np.arctan2(dy[robot, body], dx[robot, body])
         off = np.abs((ang[robot] - bearing[:, None] + np.pi) % (2 * np.pi) - np.pi)  # (pairs, rays)
         # only the pairs in range: the work grows with what is near each robot, not with the road's
