@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from hero_sumo._cli import HelpFormatter
-from hero_sumo.envs.config import parse_assignments
+from hero_sumo.envs.config import parse_assignments, typed_options
 from hero_sumo.sim.scenario import Scenario, ScenarioError
 
 
@@ -47,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skills-env", action="append", default=[], metavar="KEY=VALUE",
                    help="an env option of stage 1's training env only, e.g. --skills-env camera_noise=8 (domain "
                         "randomisation); repeatable")
+    p.add_argument("--sac", action="append", default=[], metavar="KEY=VALUE",
+                   help="stage 1's SAC option (hero_sumo.learn.skills.SACConfig), e.g. lane_cue=target; repeatable")
     p.add_argument("--learner", action="append", default=[], metavar="KEY=VALUE",
                    help="a learner option (the algorithm's config), e.g. --learner critic_lr=3e-4; repeatable")
     p.add_argument("--discount-unit", choices=["option_duration", "decision"],
@@ -115,6 +117,13 @@ def config_from_args(args):
         overrides["skills_env"] = skills_env
     if learner_opts:
         overrides["learner"] = learner_opts
+    if args.sac:
+        from hero_sumo.learn.skills import SACConfig
+
+        if args.skills:
+            raise ValueError("--sac shapes stage 1, which --skills skips; drop one of them")
+        overrides["sac"] = typed_options("sac", parse_assignments(args.sac, "sac"), SACConfig)
+        SACConfig(**overrides["sac"])  # its own checks (lane_cue)
     cfg = make_config(args.scenario, args.preset, **overrides)
     unknown = sorted(set(learner_opts) - set(vars(learner_config(cfg))))
     if unknown:

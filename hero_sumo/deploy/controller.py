@@ -90,12 +90,16 @@ class Controller:
         scores = self.high.run(None, {"lidar": np.asarray(r.lidar, np.float32)[None], "speed": speed, "lane": lane})[0]
         return int(np.argmax(scores[0]))
 
-    def skill_action(self, r: Reading, option: int, direction: int) -> np.ndarray:
+    def skill_action(self, r: Reading, option: int, direction: int, target: int | None = None) -> np.ndarray:
+        """The skill's normalised action; ``target``: the lane the option follows, read instead of
+        the robot's lane by skills trained with ``lane_cue`` "target" (the spec says which)."""
         lanes = self.spec["inputs"]["extras"]["shape"][0] - 1 - 4 - 1
         extras = np.zeros((1, 1 + lanes + 4 + 1), np.float32)
         extras[0, 0] = r.speed * 5.0
-        if 0 <= r.lane_index < min(self.n_lanes, lanes):
-            extras[0, 1 + r.lane_index] = 1.0
+        cue = self.spec["inputs"]["extras"].get("lane_cue", "current")  # controllers exported before the cue: the lane it is on
+        lane = target if cue == "target" and target is not None else r.lane_index
+        if 0 <= lane < min(self.n_lanes, lanes):
+            extras[0, 1 + lane] = 1.0
         extras[0, 1 + lanes + option] = 1.0
         extras[0, -1] = direction
         return self.skills.run(None, {"image": np.asarray(r.image, np.uint8)[None], "extras": extras})[0][0]
@@ -152,5 +156,5 @@ class Controller:
             if self.running.ended:  # a lane change with no lane beside: it failed; the env steps once under it
                 break
         run = self.running
-        self.last_command = self._command(run, self.skill_action(r, run.option, run.direction))
+        self.last_command = self._command(run, self.skill_action(r, run.option, run.direction, run.target))
         return self.last_command

@@ -205,7 +205,10 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
                                f"80 deg vertical field of view), resized to {size}x{size}; made gray inside the graph"},
             "extras": {"shape": [EXTRAS], "dtype": "float32",
                        "layout": ["speed x 5 (m/s)", f"lane one-hot padded to {MAX_LANES}", f"option one-hot ({N_OPTIONS})",
-                                  "lane change direction (+1 left, -1 right, 0)"]},
+                                  "lane change direction (+1 left, -1 right, 0)"],
+                       "lane_cue": skills.cfg.lane_cue,
+                       "lane": "the lane the robot is on" if skills.cfg.lane_cue == "current"
+                               else "the lane the option follows (a lane change's target lane)"},
         },
         "outputs": {"scores": f"{scores} over the options; the greedy option is the argmax",
                     "action": "normalised (a_v, a_w) in [-1, 1]: v = lo + (a_v + 1) / 2 (hi - lo) within the option's "

@@ -1,7 +1,8 @@
 """The skill level (paper §IV-C): one step is one control step.
 
 Action: (v, ω) per agent, clipped to the running option's bounds; observation: camera image
-(and/or lidar), speed, lane one-hot, option one-hot and the lane change's direction; reward: the
+(and/or lidar), speed, lane one-hot, the option's lane one-hot (a lane change's target), option
+one-hot and the lane change's direction; reward: the
 intrinsic reward r_l of the agent's option. When an agent's option ends a new one is drawn.
 """
 
@@ -25,6 +26,7 @@ class SkillLevelEnv(HeroParallelEnv):
     def observation_space(self, agent: str) -> spaces.Dict:
         s = self.cfg.camera_size
         sp = {"speed": spaces.Box(-1.0, 1.0, (1,), np.float32), "lane": self._lane_space(),
+              "target_lane": self._lane_space(),  # the lane the option follows (a lane change's target)
               "option": spaces.Box(0.0, 1.0, (N_OPTIONS,), np.float32),
               "direction": spaces.Box(-1.0, 1.0, (1,), np.float32)}  # lane change: +1 left, -1 right
         if "camera" in self.cfg.skill_sensors:

@@ -68,7 +68,8 @@ class LearnedSkills:
         if not agents:
             return {}
         imgs = np.stack([preprocess_image(observations[a]["image"], self.size) for a in agents])
-        extras = np.stack([skill_extras(observations[a]) for a in agents])
+        cue = self.agent.cfg.lane_cue
+        extras = np.stack([skill_extras(observations[a], lane_cue=cue) for a in agents])
         actions = self._greedy(imgs, extras) if self._greedy is not None else self.agent.act(imgs, extras, False)
         out = {}
         for a, act in zip(agents, actions, strict=True):

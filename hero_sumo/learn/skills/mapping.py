@@ -22,11 +22,19 @@ def preprocess_image(rgb: np.ndarray, size: int = 32) -> np.ndarray:
     return gray[None]
 
 
-def skill_extras(obs: dict, option: int | None = None, direction: float | None = None) -> np.ndarray:
-    """The non-image inputs; ``option``/``direction`` override the observation's (for s')."""
+def skill_extras(obs: dict, option: int | None = None, direction: float | None = None, lane_cue: str = "current",
+                 target: int | None = None) -> np.ndarray:
+    """The non-image inputs; ``option``/``direction`` override the observation's (for s'), and so
+    does ``target``, the lane index the option follows, for the ``"target"`` lane cue
+    (``SACConfig.lane_cue``: the lane one-hot is the observation's ``target_lane``, not its ``lane``)."""
     lane = np.zeros(MAX_LANES, np.float32)
-    k = min(len(obs["lane"]), MAX_LANES)
-    lane[:k] = obs["lane"][:k]
+    source = obs["target_lane"] if lane_cue == "target" else obs["lane"]
+    k = min(len(source), MAX_LANES)
+    lane[:k] = source[:k]
+    if lane_cue == "target" and target is not None:
+        lane[:] = 0.0
+        if 0 <= target < MAX_LANES:
+            lane[target] = 1.0
     onehot = np.asarray(obs["option"], np.float32)
     if option is not None:
         onehot = np.eye(N_OPTIONS, dtype=np.float32)[option]

@@ -72,6 +72,15 @@ class SACConfig:
     lateral_jitter: float = 0.05  # m, start poses off the lane centre, to learn recoveries
     yaw_jitter: float = 0.15  # rad
     eval_episodes: int = 50
+    # the lane one-hot a skill reads: "current", the lane the robot is on; "target", the lane its option
+    # follows (a lane change's target lane from its first step). On a road of three lanes or more the
+    # current lane is ambiguous once a lane change crosses the line: "lane 1, change left" then reads
+    # as the start of a change into lane 2 (results/three_lane/README.md)
+    lane_cue: str = "current"
+
+    def __post_init__(self):
+        if self.lane_cue not in ("current", "target"):
+            raise ValueError(f"sac option lane_cue takes current or target, got {self.lane_cue!r}")
 
 
 # ------------------------------------------------------------------------------------------------

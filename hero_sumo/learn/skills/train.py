@@ -24,10 +24,6 @@ def skill_env(scenario, cfg: SACConfig, seed: int, options=(0, 1, 2, 3), time_li
                         yaw_jitter=cfg.yaw_jitter, **env_kw)  # fmt: skip
 
 
-def _transition_parts(obs_a: dict, info_a: dict, size: int):
-    return preprocess_image(obs_a["image"], size), skill_extras(obs_a)
-
-
 def train_skills(scenario, cfg: SACConfig, seed: int = 0, log=None, progress=None, agent: SkillAgent | None = None,
                  validate=None, env_kw: dict | None = None):
     """Demonstrations -> behaviour cloning -> SAC. ``log(row)`` gets one dict per episode;
@@ -51,7 +47,7 @@ def train_skills(scenario, cfg: SACConfig, seed: int = 0, log=None, progress=Non
             demo = robot_steps < cfg.demo_steps
             agents = list(env.agents)
             imgs = np.stack([preprocess_image(obs[a]["image"], size) for a in agents])
-            extras = np.stack([skill_extras(obs[a]) for a in agents])
+            extras = np.stack([skill_extras(obs[a], lane_cue=cfg.lane_cue) for a in agents])
             states = {a: env.unwrapped.option_states[a] for a in agents}
             labels = {a: from_command(*expert[a], int(states[a].option), states[a].direction) for a in agents}
             if demo:  # DART: execute the teacher's command plus noise, label with the clean one
@@ -64,8 +60,11 @@ def train_skills(scenario, cfg: SACConfig, seed: int = 0, log=None, progress=Non
             for i, a in enumerate(agents):
                 o = states[a]
                 done = float(term[a] or infos[a]["option_terminal"])
-                n_img, _ = _transition_parts(next_obs[a], infos[a], size) if a in next_obs else (imgs[i], None)
-                n_extras = skill_extras(next_obs[a], int(o.option), o.direction) if a in next_obs else extras[i]
+                if a in next_obs:  # s' as the option that ran sees it (a new one may have begun)
+                    n_img = preprocess_image(next_obs[a]["image"], size)
+                    n_extras = skill_extras(next_obs[a], int(o.option), o.direction, cfg.lane_cue, o.lane_index)
+                else:
+                    n_img, n_extras = imgs[i], extras[i]
                 buf.add(img=imgs[i], extras=extras[i], action=norm[i], reward=rew[a], next_img=n_img, next_extras=n_extras,
                         done=done, expert=labels[a], has_expert=1.0)
                 ep_reward += rew[a]
