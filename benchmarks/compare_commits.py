@@ -1,13 +1,15 @@
 """The bench of an older commit and of the working tree, alternately in one run, and their ratio.
 
-    python benchmarks/compare_commits.py REV [--rounds 3] [-- BENCH ARGS...]   (from the repository root)
+    python benchmarks/compare_commits.py REV [--rounds 3] [--new-arg ARG ...] [-- BENCH ARGS...]   (from the repository root)
 
 REV is checked out as a git worktree (a temporary folder, removed at the end) and run on this
 virtual environment; each round runs ``python -m hero_sumo.bench --json BENCH ARGS`` once in the
 old tree and once in the working tree (the order alternating between rounds, so a machine that
-slows down or speeds up during the run weighs on both alike). Prints one row per run, the medians
+slows down or speeds up during the run weighs on both alike); ``--new-arg`` adds an argument to the
+working tree's runs only (an option the old commit lacks, e.g. ``--new-arg=--lidar-cast=boxes``).
+Prints one row per run, the medians
 and their ratio, then one JSON line:
-{"rev", "rounds", "bench_args", "old": [steps/s...], "new": [...], "old_median", "new_median", "ratio",
+{"rev", "rounds", "bench_args", "new_args", "old": [steps/s...], "new": [...], "old_median", "new_median", "ratio",
  "components_old", "components_new"} (components: the median ms per step of each part).
 """
 
@@ -41,6 +43,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("rev", help="the older commit (any git revision: a hash, a tag, HEAD~3)")
     p.add_argument("--rounds", type=int, default=3, help="runs of each tree, alternating")
+    p.add_argument("--new-arg", action="append", default=[], metavar="ARG", help="a bench argument for the working tree only")
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--") if "--" in argv else len(argv)  # after --: the arguments of python -m hero_sumo.bench
     a = p.parse_args(argv[:cut])
@@ -58,7 +61,7 @@ def main(argv=None) -> int:
             print(f"{'round':>5}  {'tree':<6} {'steps/s':>9} {'floor':>9} {'ratio':>6}")
             for k in range(a.rounds):
                 for which in (("old", "new") if k % 2 == 0 else ("new", "old")):
-                    r = _bench(old_tree if which == "old" else ROOT, bench_args)
+                    r = _bench(old_tree, bench_args) if which == "old" else _bench(ROOT, [*bench_args, *a.new_arg])
                     runs[which].append(r)
                     print(f"{k + 1:>5}  {which:<6} {r['steps_per_s']:>9.1f} {r.get('floor_steps_per_s', float('nan')):>9.1f} "
                           f"{r.get('ratio', float('nan')):>6.2f}", flush=True)
@@ -66,7 +69,7 @@ def main(argv=None) -> int:
             subprocess.run(["git", "worktree", "remove", "--force", str(old_tree)], cwd=ROOT, capture_output=True)
     old = [r["steps_per_s"] for r in runs["old"]]
     new = [r["steps_per_s"] for r in runs["new"]]
-    out = {"rev": sha, "rounds": a.rounds, "bench_args": bench_args, "old": old, "new": new,
+    out = {"rev": sha, "rounds": a.rounds, "bench_args": bench_args, "new_args": a.new_arg, "old": old, "new": new,
            "old_median": statistics.median(old), "new_median": statistics.median(new),
            "ratio": statistics.median(new) / statistics.median(old),
            "components_old": _components(runs["old"]), "components_new": _components(runs["new"])}
