@@ -8,7 +8,8 @@ import math
 from pathlib import Path
 
 METHODS = ["hero", "hero-noom", "hero-noom-actor", "hero-noom-target", "idqn", "coma", "maddpg", "maac", "mappo"]
-ALGO_ORDER = [*METHODS, "rule"]
+VARIANTS = ["hero-central"]  # trained by name (--algos), not in a series by default
+ALGO_ORDER = [*METHODS, *VARIANTS, "rule"]
 
 
 def tuning_family(algo: str) -> str:

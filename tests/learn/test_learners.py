@@ -568,3 +568,37 @@ def test_maac_target_keeps_the_options_that_still_run():
     for acts in seen:
         assert torch.equal(acts[:, :, 2].argmax(-1), torch.full((n, b), 2))
     assert len({tuple(acts[:, :, 0].argmax(-1).flatten().tolist()) for acts in seen}) > 1
+
+
+def _fit_critic_on_the_others_view(critic_obs: str, updates: int = 300) -> float:
+    """Two robots; the return of robot 0's option is the sign that only robot 1's view carries
+    (robot 0's own view is noise). The last critic loss of robot 0 after ``updates`` updates."""
+    gen = torch.Generator().manual_seed(0)
+    hero = Hero(["a", "b"], obs_dim=2, cfg=HeroConfig(critic_obs=critic_obs, critic_lr=1e-2, actor_lr=0.0, lr=0.0), seed=0)
+    loss = float("nan")
+    for _ in range(updates):
+        own = torch.randn(2, 64, 2, generator=gen)
+        sign = torch.randint(0, 2, (64,), generator=gen).float() * 2 - 1
+        views = own.clone()
+        views[1, :, 0] = sign  # robot 1 sees the sign; robot 0 does not
+        joint = torch.cat([views[0], views[1]], -1)  # every robot's view, in agent order, for both rows
+        t = _batch(2, 64, 2, 1, obs=views, next_obs=views, ret=sign.expand(2, 64), done=torch.ones(2, 64),
+                   all_obs=joint.expand(2, 64, 4), all_next_obs=joint.expand(2, 64, 4))
+        loss = hero.learn(t, None, active=torch.tensor([True, False]))["critic_loss"]
+    return loss
+
+
+def test_the_central_critic_variant_sees_every_robots_view_and_the_actor_only_its_own():
+    """hero-central (critic_obs="all"): Q_i(s_1..s_N, o_i, o_-i), the actor and the opponent model
+    on s_h^i. A return that only another robot's view predicts is learned by it, not by the
+    paper's critic on s_h^i alone (whose best is the return's variance, 1)."""
+    central, own = _fit_critic_on_the_others_view("all"), _fit_critic_on_the_others_view("own")
+    assert central < 0.1 and own > 0.7
+    hero = Hero(["a", "b", "c"], obs_dim=5, cfg=HeroConfig(critic_obs="all"), seed=0)
+    assert hero.critic.net[0].weight.shape[1] == 3 * 5 + 2 * 4  # every view + the others' options
+    assert hero.actor[0].weight.shape[1] == 5 + 2 * 4 and "all_obs" in hero.buffer.data
+    from hero_sumo.learn.algos import ALGOS
+
+    assert ALGOS["hero-central"][2] == {"critic_obs": "all"}
+    with pytest.raises(ValueError, match="critic_obs must be"):
+        HeroConfig(critic_obs="joint")

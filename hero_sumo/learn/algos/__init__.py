@@ -14,6 +14,7 @@ from hero_sumo.learn.algos.mappo import MAPPO, MAPPOConfig
 ALGOS = {"hero": (Hero, HeroConfig, {}), "hero-noom": (Hero, HeroConfig, {"opponent_model": False}),
          "hero-noom-actor": (Hero, HeroConfig, {"model_in_actor": False}),
          "hero-noom-target": (Hero, HeroConfig, {"model_in_target": False}),
+         "hero-central": (Hero, HeroConfig, {"critic_obs": "all"}),  # a variant: the critic sees every robot's s_h
          "idqn": (IDQN, IDQNConfig, {}), "coma": (COMA, COMAConfig, {}), "maddpg": (MADDPG, MADDPGConfig, {}),
          "maac": (MAAC, MAACConfig, {}), "mappo": (MAPPO, MAPPOConfig, {})}
 

@@ -24,7 +24,10 @@ deciding at s', the option that just ended; ``"running"``, a variant: only the o
 running at s', no option, i.e. zeros, for an agent deciding there). The two uses the paper claims are ablated on
 their own too: ``model_in_actor=False`` ("hero-noom-actor": the model trains and shapes only the
 target) and ``model_in_target=False`` ("hero-noom-target": the actor sees the predictions, the
-target takes the others' options as last observed).
+target takes the others' options as last observed). ``critic_obs="all"`` ("hero-central", a variant
+that is not the paper's) gives the critic every robot's s_h, as MADDPG's and MAAC's critics have it,
+while the actor and the opponent model stay on s_h^i: it asks whether the decentralised critic is
+what keeps HERO behind the centralised baselines.
 
 All agents' networks are evaluated as one (``networks.batched_mlp``: stacked weights, one batched
 matmul per layer), so an update is one forward and one backward pass for every agent; each
@@ -90,6 +93,10 @@ class HeroConfig:
     # before this default were trained with it)
     target: str = "probabilities"
     exact_max: int = 256  # "expectation": enumerate joint options up to this many, beyond it the probabilities
+    # what the critic Q_i sees of the state: "own", the paper's, s_h^i alone; "all", a variant
+    # ("hero-central"): every robot's s_h (in agent order), as MADDPG's and MAAC's critics do, while the
+    # actor and the opponent model stay on s_h^i (decentralised execution)
+    critic_obs: str = "own"
     lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
     imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
     # warm start: the actor loss keeps a cross-entropy term to the teacher's options, its weight
@@ -102,6 +109,8 @@ class HeroConfig:
             raise ValueError(f"others_at_next must be 'last_seen' or 'running', got {self.others_at_next!r}")
         if self.target not in ("probabilities", "expectation"):
             raise ValueError(f"target must be 'probabilities' (the paper's) or 'expectation', got {self.target!r}")
+        if self.critic_obs not in ("own", "all"):
+            raise ValueError(f"critic_obs must be 'own' (the paper's) or 'all' (every robot's s_h), got {self.critic_obs!r}")
 
 
 def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:
@@ -212,7 +221,8 @@ class Hero(Learner):
         od = m * N_OPTIONS
         self.opp = batched_mlp(n, [obs_dim, h, h, od]) if m else None
         self.actor = batched_mlp(n, [obs_dim + od, h, h, N_OPTIONS])
-        self.critic = HeroCritic(n, obs_dim, od, h)
+        self.central = cfg.critic_obs == "all"
+        self.critic = HeroCritic(n, obs_dim * n if self.central else obs_dim, od, h)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = MemberAdam(self.actor.parameters(), lr=cfg.actor_lr)
         self.critic_opt = MemberAdam(self.critic.parameters(), lr=cfg.critic_lr)
@@ -221,6 +231,8 @@ class Hero(Learner):
         spec = {"obs": ((obs_dim,), np.float32), "option": ((), np.int64), "others": ((od,), np.float32),
                 "ret": ((), np.float32), "next_obs": ((obs_dim,), np.float32), "next_others": ((od,), np.float32),
                 "k": ((), np.float32), "done": ((), np.float32)}
+        if self.central:  # every robot's view at s and s' (the rollout records them for the centralised learners)
+            spec.update(all_obs=((n * obs_dim,), np.float32), all_next_obs=((n * obs_dim,), np.float32))
         self.buffer = AgentReplay(agents, cfg.buffer_size, spec)
         self.opp_buffer = AgentReplay(agents, cfg.buffer_size, {"obs": ((obs_dim,), np.float32), "others_idx": ((m,), np.int64)})
         self.demos = AgentReplay(agents, 20_000, {"obs": ((obs_dim,), np.float32), "option": ((), np.int64)})
@@ -290,6 +302,12 @@ class Hero(Learner):
         return loss.mean().item()
 
     # -- learning --------------------------------------------------------------------------------------
+    def critic_obs(self, t: dict[str, torch.Tensor], next_: bool = False) -> torch.Tensor:
+        """What the critic sees of s (or of s'): s_h^i, or every robot's s_h (``critic_obs="all"``)."""
+        if self.central:
+            return t["all_next_obs"] if next_ else t["all_obs"]
+        return t["next_obs"] if next_ else t["obs"]
+
     @torch.no_grad()
     def next_value(self, t: dict[str, torch.Tensor]) -> torch.Tensor:
         """V(s') of the TD target, (n, B): Σ_o' π(o'|s', π̂(s')) Q'(s', o', x) with x the model's
@@ -300,9 +318,9 @@ class Hero(Learner):
         opp_next = self.opp_probs(t["next_obs"]) if in_actor or in_target else None
         pi_next = self.policy(t["next_obs"], opp_next)
         if in_target and self.cfg.target == "expectation" and N_OPTIONS**self.m <= self.cfg.exact_max:
-            return expected_next_value_all(self.critic_target, pi_next, opp_next, t["next_obs"])
+            return expected_next_value_all(self.critic_target, pi_next, opp_next, self.critic_obs(t, next_=True))
         others_next = opp_next.flatten(2) if in_target else t["next_others"]
-        return (pi_next * self.critic_target(t["next_obs"], others_next)).sum(-1)
+        return (pi_next * self.critic_target(self.critic_obs(t, next_=True), others_next)).sum(-1)
 
     def update(self) -> dict[str, float]:
         """One update of every agent that holds ``learning_starts`` transitions (the others wait,
@@ -343,7 +361,7 @@ class Hero(Learner):
         # critic: SMDP target with γ^k; the opponent model's probabilities for o_-i (or its exact expectation)
         with torch.no_grad():
             y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * self.next_value(t)
-        q_all = self.critic(t["obs"], t["others"])
+        q_all = self.critic(self.critic_obs(t), t["others"])
         q = q_all.gather(-1, t["option"].long()[..., None]).squeeze(-1)
         critic_loss = ((q - y) ** 2).mean(1)  # (n,)
         self.critic_opt.zero_grad(set_to_none=True)
