@@ -92,7 +92,8 @@ class Controller:
 
     def skill_action(self, r: Reading, option: int, direction: int, target: int | None = None) -> np.ndarray:
         """The skill's normalised action; ``target``: the lane the option follows, read instead of
-        the robot's lane by skills trained with ``lane_cue`` "target" (the spec says which)."""
+        the robot's lane by skills trained with ``lane_cue`` "target", beside it (at 0.5) with "both"
+        (the spec says which)."""
         lanes = self.spec["inputs"]["extras"]["shape"][0] - 1 - 4 - 1
         extras = np.zeros((1, 1 + lanes + 4 + 1), np.float32)
         extras[0, 0] = r.speed * 5.0
@@ -100,6 +101,8 @@ class Controller:
         lane = target if cue == "target" and target is not None else r.lane_index
         if 0 <= lane < min(self.n_lanes, lanes):
             extras[0, 1 + lane] = 1.0
+        if cue == "both" and target is not None and target != lane and 0 <= target < min(self.n_lanes, lanes):
+            extras[0, 1 + target] = 0.5  # the lane a lane change goes to, until it crosses
         extras[0, 1 + lanes + option] = 1.0
         extras[0, -1] = direction
         return self.skills.run(None, {"image": np.asarray(r.image, np.uint8)[None], "extras": extras})[0][0]

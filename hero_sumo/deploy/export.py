@@ -207,8 +207,10 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
                        "layout": ["speed x 5 (m/s)", f"lane one-hot padded to {MAX_LANES}", f"option one-hot ({N_OPTIONS})",
                                   "lane change direction (+1 left, -1 right, 0)"],
                        "lane_cue": skills.cfg.lane_cue,
-                       "lane": "the lane the robot is on" if skills.cfg.lane_cue == "current"
-                               else "the lane the option follows (a lane change's target lane)"},
+                       "lane": {"current": "the lane the robot is on",
+                                "target": "the lane the option follows (a lane change's target lane)",
+                                "both": "1 at the lane the robot is on, 0.5 at the lane the option follows where "
+                                        "that is another (a lane change before it crosses)"}[skills.cfg.lane_cue]},
         },
         "outputs": {"scores": f"{scores} over the options; the greedy option is the argmax",
                     "action": "normalised (a_v, a_w) in [-1, 1]: v = lo + (a_v + 1) / 2 (hi - lo) within the option's "

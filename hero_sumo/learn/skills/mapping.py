@@ -25,8 +25,10 @@ def preprocess_image(rgb: np.ndarray, size: int = 32) -> np.ndarray:
 def skill_extras(obs: dict, option: int | None = None, direction: float | None = None, lane_cue: str = "current",
                  target: int | None = None) -> np.ndarray:
     """The non-image inputs; ``option``/``direction`` override the observation's (for s'), and so
-    does ``target``, the lane index the option follows, for the ``"target"`` lane cue
-    (``SACConfig.lane_cue``: the lane one-hot is the observation's ``target_lane``, not its ``lane``)."""
+    does ``target``, the lane index the option follows (``SACConfig.lane_cue``): with "current" the
+    lane one-hot is the observation's ``lane``; with "target", its ``target_lane``; with "both", the
+    lane the robot is on at 1 and, while the option follows another lane (a lane change that has not
+    crossed), that lane at 0.5."""
     lane = np.zeros(MAX_LANES, np.float32)
     source = obs["target_lane"] if lane_cue == "target" else obs["lane"]
     k = min(len(source), MAX_LANES)
@@ -35,6 +37,11 @@ def skill_extras(obs: dict, option: int | None = None, direction: float | None =
         lane[:] = 0.0
         if 0 <= target < MAX_LANES:
             lane[target] = 1.0
+    if lane_cue == "both":
+        follows = obs["target_lane"]
+        t = target if target is not None else (int(np.argmax(follows)) if np.any(follows) else -1)
+        if 0 <= t < MAX_LANES and lane[t] == 0.0:
+            lane[t] = 0.5
     onehot = np.asarray(obs["option"], np.float32)
     if option is not None:
         onehot = np.eye(N_OPTIONS, dtype=np.float32)[option]
