@@ -92,3 +92,16 @@ def test_a_run_keeps_its_evaluated_policy_small_and_it_evaluates_alone(smoke_run
     assert alone["checkpoint"] == "policy.pt"
     for key in ("success_rate", "collision_rate", "off_road_rate", "mean_speed", "mean_episode_reward"):
         assert alone[key] == full[key], key
+
+
+# the series trained before 0.3 kept only seed 0's best.pt (results/README.md); no other may lack weights
+WITHOUT_WEIGHTS = {"benchmarks", "generalisation", "merge", "merge_defaults", "merge_skills_traffic", "merge_traffic",
+                   "merge_traffic_early", "merge_zero_target", "s_bend", "three_lane"}
+
+
+def test_every_committed_run_since_0_3_keeps_the_weights_its_evaluation_read():
+    runs = sorted(p.parent for p in (ROOT / "results").rglob("eval.json"))
+    weighted = [d for d in runs if (d / "checkpoints" / "policy.pt").is_file() or (d / "checkpoints" / "best.pt").is_file()]
+    unweighted = {d.relative_to(ROOT / "results").parts[0] for d in runs if d not in weighted}
+    assert unweighted <= WITHOUT_WEIGHTS, f"runs without checkpoints/policy.pt: {sorted(unweighted - WITHOUT_WEIGHTS)}"
+    assert len(weighted) >= 40  # merge_ablation, merge_traffic_v03, ... and every seed 0
