@@ -1,7 +1,8 @@
 """The rule policy on three_lane with a set of skills: outcomes, who collides running which option,
 how lane changes end, and the first lane changes step by step (lane, offset, heading error).
 
-    python results/three_lane_skills/diagnose.py SKILLS.pt|scripted [EPISODES]   (from the repository root)
+    python results/three_lane_skills/diagnose.py SKILLS.pt|scripted [EPISODES] [SCENARIO]   (from the repository root;
+    SCENARIO default scenarios/three_lane.sumocfg)
 """
 
 import collections
@@ -16,10 +17,10 @@ from hero_sumo.task.options import Option, heading_error
 NAMES = ["keep", "slow", "accelerate", "lane change"]
 
 
-def main(which: str, episodes: int) -> None:
+def main(which: str, episodes: int, scenario: str = "scenarios/three_lane.sumocfg") -> None:
     one_thread()
     kw = {} if which == "scripted" else {"skills": LearnedSkills(load_skills(which))}
-    env = parallel_env("scenarios/three_lane.sumocfg", level="option", seed=0, shuffle_starts=True, camera_size=32, **kw)
+    env = parallel_env(scenario, level="option", seed=0, shuffle_starts=True, camera_size=32, **kw)
     rule, outcomes, hits, ends, traces = RulePolicy(), collections.Counter(), collections.Counter(), collections.Counter(), []
     for ep in range(episodes):
         env.reset(seed=100_000 + ep)
@@ -55,4 +56,4 @@ def main(which: str, episodes: int) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 20)
+    main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 20, *sys.argv[3:4])
