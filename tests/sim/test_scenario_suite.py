@@ -229,3 +229,22 @@ def test_stage_one_with_cars_in_view_keeps_a_car_close_ahead_without_collisions(
             assert nearest < 1.2, (seed, nearest)
     finally:
         env.close()
+
+
+def test_stage_one_with_robots_beside_puts_a_robot_like_car_close_ahead_in_each_neighbouring_lane():
+    """skills_three_lane_close: at the start every robot has, in each lane beside it, a SUMO car of
+    a robot's size and colour within 1.5 m ahead (what three_lane's merger meets in its target lane)."""
+    from hero_sumo.learn.skills import SACConfig, skill_env
+
+    env = skill_env("skills_three_lane_close", SACConfig(), seed=0, camera_size=32)
+    try:
+        env.reset(seed=0)
+        cs = env.unwrapped.cosim
+        for a in env.agents:
+            me = cs.learners[a]
+            beside = {int(v.lane_id.rsplit("_", 1)[1]) for v in cs.traffic.values()
+                      if v.type_id == "peer" and v.color == pytest.approx((0.0, 0.6, 1.0)) and abs(v.length - 0.2) < 1e-6
+                      and 0 < v.x - me.x < 1.5}
+            assert beside == {i for i in (me.lane_index - 1, me.lane_index + 1) if 0 <= i < 3}, (a, beside)
+    finally:
+        env.close()
