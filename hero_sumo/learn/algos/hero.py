@@ -302,7 +302,7 @@ class Hero(Learner):
         return loss.mean().item()
 
     # -- learning --------------------------------------------------------------------------------------
-    def critic_obs(self, t: dict[str, torch.Tensor], next_: bool = False) -> torch.Tensor:
+    def critic_input(self, t: dict[str, torch.Tensor], next_: bool = False) -> torch.Tensor:
         """What the critic sees of s (or of s'): s_h^i, or every robot's s_h (``critic_obs="all"``)."""
         if self.central:
             return t["all_next_obs"] if next_ else t["all_obs"]
@@ -318,9 +318,9 @@ class Hero(Learner):
         opp_next = self.opp_probs(t["next_obs"]) if in_actor or in_target else None
         pi_next = self.policy(t["next_obs"], opp_next)
         if in_target and self.cfg.target == "expectation" and N_OPTIONS**self.m <= self.cfg.exact_max:
-            return expected_next_value_all(self.critic_target, pi_next, opp_next, self.critic_obs(t, next_=True))
+            return expected_next_value_all(self.critic_target, pi_next, opp_next, self.critic_input(t, next_=True))
         others_next = opp_next.flatten(2) if in_target else t["next_others"]
-        return (pi_next * self.critic_target(self.critic_obs(t, next_=True), others_next)).sum(-1)
+        return (pi_next * self.critic_target(self.critic_input(t, next_=True), others_next)).sum(-1)
 
     def update(self) -> dict[str, float]:
         """One update of every agent that holds ``learning_starts`` transitions (the others wait,
@@ -361,7 +361,7 @@ class Hero(Learner):
         # critic: SMDP target with γ^k; the opponent model's probabilities for o_-i (or its exact expectation)
         with torch.no_grad():
             y = t["ret"] + cfg.gamma ** t["k"] * (1.0 - t["done"]) * self.next_value(t)
-        q_all = self.critic(self.critic_obs(t), t["others"])
+        q_all = self.critic(self.critic_input(t), t["others"])
         q = q_all.gather(-1, t["option"].long()[..., None]).squeeze(-1)
         critic_loss = ((q - y) ** 2).mean(1)  # (n,)
         self.critic_opt.zero_grad(set_to_none=True)

@@ -30,18 +30,15 @@ def skill_extras(obs: dict, option: int | None = None, direction: float | None =
     lane the robot is on at 1 and, while the option follows another lane (a lane change that has not
     crossed), that lane at 0.5."""
     lane = np.zeros(MAX_LANES, np.float32)
-    source = obs["target_lane"] if lane_cue == "target" else obs["lane"]
-    k = min(len(source), MAX_LANES)
-    lane[:k] = source[:k]
-    if lane_cue == "target" and target is not None:
-        lane[:] = 0.0
-        if 0 <= target < MAX_LANES:
-            lane[target] = 1.0
-    if lane_cue == "both":
+    k = min(len(obs["lane"]), MAX_LANES)
+    lane[:k] = obs["lane"][:k]
+    if lane_cue != "current":
         follows = obs["target_lane"]
         t = target if target is not None else (int(np.argmax(follows)) if np.any(follows) else -1)
+        if lane_cue == "target":
+            lane[:] = 0.0
         if 0 <= t < MAX_LANES and lane[t] == 0.0:
-            lane[t] = 0.5
+            lane[t] = 1.0 if lane_cue == "target" else 0.5
     onehot = np.asarray(obs["option"], np.float32)
     if option is not None:
         onehot = np.eye(N_OPTIONS, dtype=np.float32)[option]

@@ -161,14 +161,23 @@ def paint_polygons(images: np.ndarray, polys: list, colours: list, cams: list) -
     covers an earlier one (painter's order). All polygons are rasterised at once: per polygon and
     row, each edge bounds the columns inside from one side; the spans between the bounds are then
     expanded to their pixels, and each pixel takes the colour of the last polygon covering it."""
-    lens = np.array([len(p) for p in polys], int)
-    if not len(lens) or lens.max() < 3:
+    if not polys or max(len(p) for p in polys) < 3:
         return
-    pts = np.zeros((len(polys), lens.max(), 2))
-    for t, p in enumerate(polys):  # pad by repeating the last vertex: a zero edge bounds nothing
-        if len(p):
-            pts[t, : len(p)], pts[t, len(p):] = p, p[-1]
+    pts, lens = _padded([np.asarray(p, np.float64).reshape(1, -1, 2) for p in polys])
     _paint(images, pts, lens, np.asarray(colours, np.uint8).reshape(-1, 3), np.asarray(cams, np.intp))
+
+
+def _padded(blocks: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks of polygons (m, V, 2), V per block, as one array (T, max V, 2), each polygon padded by
+    repeating its last vertex (a zero edge bounds nothing), and their lengths (T,)."""
+    lens = np.concatenate([np.full(len(b), b.shape[1], int) for b in blocks])
+    pts = np.zeros((len(lens), int(lens.max()), 2))
+    t = 0
+    for b in blocks:
+        if b.shape[1]:
+            pts[t : t + len(b), : b.shape[1]], pts[t : t + len(b), b.shape[1]:] = b, b[:, -1:]
+        t += len(b)
+    return pts, lens
 
 
 def _paint(images: np.ndarray, pts: np.ndarray, lens: np.ndarray, colours: np.ndarray, cams: np.ndarray) -> None:
@@ -375,15 +384,8 @@ class RasterCamera:
             if front[k, a:b].all():  # else a wheel or caster against the lens, hidden by its chassis
                 points = cv2.convexHull(pix[k, a:b].astype(np.float32))[:, 0].astype(np.float64)
                 add([rank[q] * 8], points[None], lay.hull_colour[hull][None], [k])
-        if not blocks:
+        if not sum(len(b) for b in blocks):
             return
-        lens = np.concatenate([np.full(len(b), b.shape[1]) for b in blocks])
-        if not len(lens):
-            return
-        pts = np.zeros((len(lens), int(lens.max()), 2))
-        t = 0
-        for b in blocks:  # each padded to the longest by repeating its last vertex
-            pts[t : t + len(b), : b.shape[1]], pts[t : t + len(b), b.shape[1]:] = b, b[:, -1:]
-            t += len(b)
+        pts, lens = _padded(blocks)
         order = np.argsort(np.concatenate(keys), kind="stable")
         _paint(images, pts[order], lens[order], np.concatenate(colours)[order], np.concatenate(cams).astype(np.intp)[order])
