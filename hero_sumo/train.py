@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--explore-floor", metavar="START,END,FRACTION",
                    help="the exploration floor ε of every learner that samples options: from START to END over "
                         "FRACTION of the episodes (START alone: constant; START,END: over half the run; 0: none)")
+    p.add_argument("--select", metavar="TOP,EPISODES",
+                   help="the final selection: the TOP best checkpoints by validation and the last one validated "
+                        "again on EPISODES fresh episodes, the best there evaluated as best (default 3,100; 0: off)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     p.add_argument("--workers", type=int, default=1, help="rollout worker processes for stage 2 (each its own SUMO + Bullet)")
     p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")
@@ -96,6 +99,16 @@ def config_from_args(args):
         if len(floor) == 1:  # START alone: a constant floor
             floor = [floor[0], floor[0], 1.0]
         overrides["explore_floor"] = floor if len(floor) == 3 else [*floor, 0.5]  # START,END: over half the run
+    if args.select is not None:
+        try:
+            select = [int(x) for x in args.select.split(",")]
+        except ValueError:
+            select = []
+        if select == [0]:
+            select = [0, 0]
+        if len(select) != 2 or min(select) < 0:
+            raise ValueError(f"--select takes TOP,EPISODES (e.g. 3,100) or 0 (off), got {args.select!r}")
+        overrides["select_top"], overrides["select_episodes"] = select
     if args.skills:
         overrides["skills_file"] = str(Path(args.skills).resolve())
     if args.skills_scenario:

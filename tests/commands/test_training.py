@@ -65,7 +65,15 @@ def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
     assert ("warm_start", 1) in val
     from hero_sumo.learn.checkpoints import safe_load
 
-    assert safe_load(smoke_run / "checkpoints" / "best.pt")["episode"] in (2, 4)
+    # the final selection: both validated checkpoints (the last is one of them) looked at again, the
+    # better there is best.pt
+    chosen = json.loads((smoke_run / "selection.json").read_text())
+    ranked = [(r["val_score"], r["episode"]) for r in chosen["candidates"]]
+    assert sorted(e for _, e in ranked) == [2, 4] and ranked == sorted(ranked, reverse=True)  # best by validation first
+    assert chosen["seeds"] == [70_000, 70_001] and chosen["chosen_episode"] in (2, 4)
+    assert safe_load(smoke_run / "checkpoints" / "best.pt")["episode"] == chosen["chosen_episode"]
+    assert sorted(int(r["episode"]) for r in _rows(smoke_run, "validation.csv") if r["stage"] == "select") == [2, 4]
+    assert json.loads((smoke_run / "eval.json").read_text())["checkpoint_episode"] == chosen["chosen_episode"]
     # the default plan: the floor from 0.2 down to 0.05 over half the run, the partners scripted in episode 1
     plan = [(float(r["explore_floor"]), r["scripted_partners"]) for r in rows if r["stage"] == "option"]
     assert plan == [(0.2, "1"), (0.125, "0"), (0.05, "0"), (0.05, "0")]
@@ -347,6 +355,18 @@ def test_the_last_checkpoint_evaluated_in_a_second_process_matches_it_evaluated_
     written = json.loads((smoke_run / "eval_last.json").read_text())
     here = evaluate_run(smoke_run, episodes=written["episodes"], checkpoint="last")
     assert here == written and written["checkpoint"] == "last.pt"
+
+
+def test_the_final_selection_in_two_processes_matches_it_in_one(smoke_run, tmp_path):
+    from hero_sumo.learn.run import selection
+    from hero_sumo.learn.run.config import load_run_config
+
+    cfg = load_run_config(smoke_run)
+    cfg.select_episodes = 10  # enough for the second process
+    files = [str(smoke_run / "checkpoints" / "last.pt"), *map(str, selection.Candidates(smoke_run / "checkpoints", 3).files())]
+    two = selection._validate_in_two(cfg, str(smoke_run / "skills.pt"), files)
+    assert two == selection._validate_files(cfg, str(smoke_run / "skills.pt"), files) and len(two) == 3
+    assert all(m["episodes"] == 10 for m in two)
 
 
 def test_best_and_last_with_the_same_weights_are_evaluated_once(smoke_run, tmp_path, monkeypatch):

@@ -20,6 +20,7 @@ from hero_sumo.learn.skills import SACConfig
 
 VAL_SEED0 = 50_000  # validation episodes (checkpoint selection)
 EVAL_SEED0 = 100_000  # evaluation episodes (eval.json): never used for training or selection
+SELECT_SEED0 = 70_000  # the final selection's second validation of the best few (learn/run/selection.py)
 SKILL_VAL_SEED0 = 20_000
 
 
@@ -38,6 +39,11 @@ class TrainConfig:
     val_every: int = 50
     val_episodes: int = 20
     checkpoint_every: int = 25
+    # the final selection (learn/run/selection.py): the select_top best checkpoints by validation and
+    # the last one validated again on select_episodes fresh episodes; the best there is best.pt (0: off,
+    # best.pt is the best periodic validation, as before 0.3.2)
+    select_top: int = 3
+    select_episodes: int = 100
     warm_start_episodes: int = 0  # episodes of the rule policy that warm-start stage 2 (0: from scratch)
     warm_start_updates: int = 500  # cross-entropy updates of the actors on them
     warm_start_critic_updates: int = 1000  # then critic-only updates on their transitions, before RL moves the actors
@@ -73,8 +79,8 @@ class TrainConfig:
 
 PRESETS = {
     # a few minutes end to end, for tests
-    "smoke": dict(episodes=4, eval_episodes=3, val_every=2, val_episodes=2, checkpoint_every=2, warm_start_episodes=1,
-                  warm_start_updates=20, warm_start_critic_updates=10,
+    "smoke": dict(episodes=4, eval_episodes=3, val_every=2, val_episodes=2, checkpoint_every=2, select_episodes=2,
+                  warm_start_episodes=1, warm_start_updates=20, warm_start_critic_updates=10,
                   sac=dict(demo_steps=300, bc_updates=60, sac_steps=100, eval_episodes=2, episode_time=8.0),
                   learner=dict(learning_starts=8, batch_size=32, batch_episodes=1)),
     # both stages within minutes on 2 cores (the README gives the measured times)
@@ -120,6 +126,7 @@ def config_from_json(d: dict) -> TrainConfig:
     d = {k: v for k, v in d.items() if k in names}
     d.setdefault("curriculum", "none")  # a run of before 0.3: no curriculum, no floor, whatever today's defaults
     d.setdefault("explore_floor", [0.0, 0.0, 0.5])
+    d.setdefault("select_top", 0)  # before 0.3.2: best.pt was the best periodic validation
     d["sac"] = SACConfig(**d["sac"])
     return TrainConfig(**d)
 

@@ -8,7 +8,9 @@ A run directory holds:
   skills_selection.json  stage 1's choice between the cloned and the final skills, with their scores
   tb/                  TensorBoard events
   skills.pt            the stage-1 skills (small)
-  checkpoints/         last.pt and best.pt (small: networks and counters), resume.pt (+ replay buffers)
+  checkpoints/         last.pt and best.pt (small: networks and counters), resume.pt (+ replay buffers),
+                       candidates/ (the best few by validation, for selection.py's second look)
+  selection.json       that second look: the candidates and the last checkpoint on fresh validation episodes
   eval.json            greedy evaluation of best.pt on fixed evaluation seeds (written last: the run is complete)
   eval_last.json       the same for last.pt
   curves.png           learning curves
@@ -50,18 +52,12 @@ from hero_sumo.learn.run.config import (
 from hero_sumo.learn.run.curriculum import episode_plan
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
 from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows
+from hero_sumo.learn.run.selection import Candidates, select_best
+from hero_sumo.learn.run.selection import checkpoint_score as _score
 from hero_sumo.learn.run.threads import one_thread
 from hero_sumo.learn.run.validation import InlineValidation, ValidationWorker
 from hero_sumo.learn.run.workers import RayCollector, RolloutCollector, snapshot
 from hero_sumo.learn.skills import evaluate_skills, load_skills, save_skills, train_skills
-
-
-def _score(val: dict) -> float:
-    """Checkpoint selection: success, minus the failures (collisions and leaving the road alike; before
-    0.3 only collisions counted, and a policy driving off the road in 90% of the episodes could be
-    chosen as best), the reward breaking ties."""
-    return (val["success_rate"] - val["collision_rate"] - val.get("off_road_rate", 0.0)
-            + 1e-3 * val["mean_episode_reward"])
 
 
 def _write_json(path: Path, obj) -> None:
@@ -167,13 +163,18 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
             validator = InlineValidation(option_env(None, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process"),
                                          learner, cfg)
 
+        candidates = Candidates(ckpt_dir, cfg.select_top)
+        candidates.retain(validated)
+
         def take_validations(results):
             nonlocal best
             for ep, val, weights in results:
                 score = _score(val)
+                state = safe_load(io.BytesIO(weights))
+                candidates.offer(ep, score, _checkpoint(cfg, state, ep, score))
                 if score > best:
                     best = score
-                    atomic_save(_checkpoint(cfg, safe_load(io.BytesIO(weights)), ep, best), ckpt_dir / "best.pt")
+                    atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "best.pt")
                 validated.add(ep)
                 log.val_row({"stage": "option", "episode": ep, "val_success": val["success_rate"],
                              "val_collision": val["collision_rate"], "val_off_road": val["off_road_rate"],
@@ -218,6 +219,14 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
         take_validations(validator.drain())
         bar.close()
         timings["stage2_s"] = time.perf_counter() - t1
+        for closable in (collector, validator, env):  # their cores are selection's now
+            if closable is not None:
+                closable.close()
+        env = collector = validator = None
+        if cfg.eval_episodes:  # a tuning run (no evaluation) is scored by its validations alone
+            t2 = time.perf_counter()
+            if select_best(run_dir, cfg, skills_path, log) is not None:
+                timings["select_s"] = time.perf_counter() - t2
     finally:
         for closable in (collector, validator, env):
             if closable is not None:

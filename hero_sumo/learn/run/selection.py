@@ -1,0 +1,142 @@
+"""Checkpoint selection: the periodic greedy validations keep the few best checkpoints
+(``checkpoints/candidates/``), and when training ends those and the last checkpoint are validated
+again on ``cfg.select_episodes`` fresh episodes; the best there becomes ``best.pt``.
+
+Why a second look: the periodic validation's ``cfg.val_episodes`` (20) episodes give a checkpoint's
+success a standard error of about 0.1, and the highest of a run's 12-30 such scores is biased up
+by its own noise. In ``results/merge_traffic_central_long`` seed 1, 20 episodes ranked episode 1,250
+(0.56 on the 100 evaluation episodes) above the last checkpoint (0.83). The candidates' second
+scores come from seeds of their own (``SELECT_SEED0``), never the evaluation's, and are the only
+scores the choice uses, so the chosen one's score is not inflated by the first round's luck.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from hero_sumo.learn.checkpoints import atomic_save, safe_load
+from hero_sumo.learn.run.config import SELECT_SEED0, TrainConfig
+from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env
+from hero_sumo.learn.run.threads import one_thread
+
+
+def checkpoint_score(val: dict) -> float:
+    """What selection maximises: success, minus the failures (collisions and leaving the road alike;
+    before 0.3 only collisions counted, and a policy driving off the road in 90% of the episodes
+    could be chosen as best), the reward breaking ties."""
+    return (val["success_rate"] - val["collision_rate"] - val.get("off_road_rate", 0.0)
+            + 1e-3 * val["mean_episode_reward"])
+
+
+class Candidates:
+    """The ``keep`` best validated checkpoints of a run by their periodic validation score (later
+    episodes first among equal scores), one file each in ``checkpoints/candidates/``."""
+
+    def __init__(self, ckpt_dir: Path, keep: int):
+        self.dir, self.keep = Path(ckpt_dir) / "candidates", int(keep)
+        self.index: dict[int, float] = {}  # episode -> score
+        for f in sorted(self.dir.glob("ep-*.pt")) if self.dir.is_dir() else []:
+            state = safe_load(f)
+            self.index[int(state["episode"])] = float(state["score"])
+
+    def _file(self, episode: int) -> Path:
+        return self.dir / f"ep-{episode:06d}.pt"
+
+    def ranked(self) -> list[int]:
+        return sorted(self.index, key=lambda e: (self.index[e], e), reverse=True)
+
+    def offer(self, episode: int, score: float, checkpoint: dict) -> None:
+        if self.keep <= 0:
+            return
+        self.index[episode] = score
+        if episode not in self.ranked()[: self.keep]:
+            del self.index[episode]
+            return
+        atomic_save({**checkpoint, "score": score}, self._file(episode))
+        for dropped in self.ranked()[self.keep:]:
+            del self.index[dropped]
+            self._file(dropped).unlink(missing_ok=True)
+
+    def retain(self, validated: set[int]) -> None:
+        """On resume: forget the candidates of validations the resumed run will repeat."""
+        for episode in [e for e in self.index if e not in validated]:
+            del self.index[episode]
+            self._file(episode).unlink(missing_ok=True)
+
+    def files(self) -> list[Path]:
+        return [self._file(e) for e in self.ranked()]
+
+
+def _validate_files(cfg: TrainConfig, skills_path: str, files: list[str]) -> list[dict]:
+    """Greedy metrics of each checkpoint file on the selection seeds, one env for all of them."""
+    from hero_sumo.learn.skills import load_skills
+
+    env = option_env(None, load_skills(skills_path), cfg, seed=SELECT_SEED0)
+    try:
+        learner = make_learner(cfg, env)
+        out = []
+        for f in files:
+            learner.load_state_dict(safe_load(f)["learner"])
+            metrics, _ = evaluate_policy(env, learner, range(SELECT_SEED0, SELECT_SEED0 + cfg.select_episodes))
+            out.append(metrics)
+        return out
+    finally:
+        env.close()
+
+
+def _validate_in_two(cfg: TrainConfig, skills_path: str, files: list[str]) -> list[dict]:
+    """``_validate_files`` with the second half of the files in a second process where there is a
+    core for it (the learner's processes have ended by now)."""
+    if (os.cpu_count() or 1) < 2 or len(files) < 2 or cfg.select_episodes < 10:
+        return _validate_files(cfg, skills_path, files)
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    half = len(files) // 2
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=one_thread) as pool:
+        second = pool.submit(_validate_files, cfg, skills_path, files[half:])
+        first = _validate_files(cfg, skills_path, files[:half])
+        return first + second.result()
+
+
+def select_best(run_dir: Path, cfg: TrainConfig, skills_path: Path, log=None) -> dict | None:
+    """Validate the candidates and the last checkpoint again on ``cfg.select_episodes`` episodes
+    (seeds ``SELECT_SEED0``+); write the best of them as ``best.pt`` and the record as
+    ``selection.json``. Nothing to choose between (selection off, or one checkpoint): None."""
+    ckpts = Path(run_dir) / "checkpoints"
+    if cfg.select_top <= 0 or cfg.select_episodes <= 0 or not (ckpts / "last.pt").exists():
+        return None
+    candidates = Candidates(ckpts, cfg.select_top)
+    files = candidates.files()
+    last_episode = int(safe_load(ckpts / "last.pt")["episode"])
+    if last_episode not in candidates.index:
+        files.append(ckpts / "last.pt")
+    if len(files) < 2:
+        return None
+    results = _validate_in_two(cfg, str(skills_path), [str(f) for f in files])
+    rows = []
+    for f, metrics in zip(files, results, strict=True):
+        state = safe_load(f)
+        rows.append({"checkpoint": f"{f.parent.name}/{f.name}" if f.parent != ckpts else f.name,
+                     "episode": int(state["episode"]), "val_score": state.get("score"),
+                     "score": checkpoint_score(metrics), **metrics})
+    chosen = max(rows, key=lambda r: (r["score"], r["episode"]))
+    state = safe_load(ckpts / chosen["checkpoint"])
+    atomic_save({"algo": state["algo"], "episode": chosen["episode"], "best": chosen["score"],
+                 "selected_from": chosen["checkpoint"], "learner": state["learner"]}, ckpts / "best.pt")
+    record = {"episodes": cfg.select_episodes, "seeds": [SELECT_SEED0, SELECT_SEED0 + cfg.select_episodes - 1],
+              "chosen_episode": chosen["episode"], "candidates": rows}
+    tmp = Path(run_dir) / ".selection.json.tmp"
+    tmp.write_text(json.dumps(record, indent=2))
+    os.replace(tmp, Path(run_dir) / "selection.json")
+    if log is not None:
+        for r in rows:
+            log.val_row({"stage": "select", "episode": r["episode"], "val_success": r["success_rate"],
+                         "val_collision": r["collision_rate"], "val_off_road": r["off_road_rate"],
+                         "val_reward": r["mean_episode_reward"], "score": r["score"], "best": chosen["score"]})
+    return record
+
+
+__all__ = ["Candidates", "checkpoint_score", "select_best"]
