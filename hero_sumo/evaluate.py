@@ -1,7 +1,8 @@
 """python -m hero_sumo.evaluate RUN_DIR [--episodes N] [--scenario S] [--video out.mp4]
 
-Greedy evaluation of a run's best (or ``--checkpoint last``) checkpoint on fixed evaluation seeds;
-prints the paper's metrics and writes eval.json (eval_last.json for the last checkpoint;
+Greedy evaluation of a run's best (or ``--checkpoint last``, or any of its checkpoint files)
+checkpoint on fixed evaluation seeds; prints the paper's metrics and writes eval.json
+(eval_last.json for the last checkpoint, eval_<file>.json for a file;
 eval_<scenario>.json, eval_last_<scenario>.json when evaluated on another scenario). An evaluation
 over another number of episodes than the file already holds goes to eval_<N>ep.json (and so on)
 instead, so a quick look never replaces the run's 100-episode evaluation; ``--episodes 0 --video``
@@ -31,7 +32,7 @@ def format_table(rows: dict[str, dict]) -> str:
 def _write_result(run_dir: Path, result: dict, args) -> Path:
     """eval.json (or its variant) atomically; an existing file over another number of episodes
     is kept and the result goes to <name>_<N>ep.json."""
-    stem = "eval" if args.checkpoint == "best" else "eval_last"
+    stem = {"best": "eval", "last": "eval_last"}.get(args.checkpoint) or f"eval_{Path(args.checkpoint).stem}"
     name = f"{stem}.json" if not args.scenario else f"{stem}_{Path(args.scenario).stem}.json"
     path = run_dir / name
     if path.exists():
@@ -53,7 +54,9 @@ def main(argv=None) -> int:
     p.add_argument("run_dir", help="a run directory (config.json, checkpoints/)")
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes (0: none, with --video: only the video)")
     p.add_argument("--scenario", help="evaluate on another scenario than the one trained on")
-    p.add_argument("--checkpoint", default="best", choices=["best", "last"], help="which checkpoint to evaluate")
+    p.add_argument("--checkpoint", default="best",
+                   help="best, last, or a checkpoint file of the run (e.g. checkpoints/candidates/ep-001250.pt, one "
+                        "the final selection considered: eval_ep-001250.json)")
     p.add_argument("--video", help="also write one greedy episode as .mp4 or .gif")
     p.add_argument("--rule", action="store_true", help="also evaluate the rule policy on the run's skills (eval_rule.json)")
     p.add_argument("--skills", help="the skills.pt to use where the run directory's own cannot be found (a copied run)")

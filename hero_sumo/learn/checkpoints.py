@@ -64,11 +64,18 @@ def safe_load(path):
 
 def checkpoint_file(run_dir, which: str = "best") -> Path:
     """The run's ``best.pt`` (else ``policy.pt``, the best checkpoint's policy that committed runs keep,
-    else ``last.pt``, for a run that never validated) or ``last.pt``; a missing one names the
-    checkpoints the run has and how to use them."""
+    else ``last.pt``, for a run that never validated) or ``last.pt``, or a checkpoint file given by
+    its path (in the run directory, e.g. ``checkpoints/candidates/ep-001250.pt``, or anywhere); a
+    missing one names the checkpoints the run has and how to use them."""
     ckpts = Path(run_dir) / "checkpoints"
     if which not in ("best", "last"):
-        raise ValueError(f"checkpoint must be best or last, got {which!r}")
+        if not str(which).endswith(".pt"):
+            raise ValueError(f"checkpoint must be best, last or a checkpoint file (.pt), got {which!r}")
+        for f in (Path(run_dir) / which, Path(which)):
+            if f.is_file():
+                return f
+        have = sorted(str(p.relative_to(run_dir)) for p in ckpts.rglob("*.pt")) if ckpts.is_dir() else []
+        raise FileNotFoundError(f"{which}: no such checkpoint in {run_dir} or here; the run has {', '.join(have) or 'none'}")
     order = ["best.pt", "policy.pt", "last.pt"] if which == "best" else ["last.pt"]  # policy.pt: best's policy alone
     for name in order:
         if (ckpts / name).is_file():

@@ -369,6 +369,17 @@ def test_the_final_selection_in_two_processes_matches_it_in_one(smoke_run, tmp_p
     assert all(m["episodes"] == 10 for m in two)
 
 
+def test_evaluate_takes_any_checkpoint_file_of_the_run(smoke_run, tmp_path):
+    run = _copy(smoke_run, tmp_path)
+    out = _run(["hero_sumo.evaluate", str(run), "--checkpoint", "checkpoints/candidates/ep-000002.pt", "--episodes", "2"])
+    assert out.returncode == 0, out.stderr[-3000:]
+    ev = json.loads((run / "eval_ep-000002.json").read_text())
+    assert ev["checkpoint"] == "ep-000002.pt" and ev["checkpoint_episode"] == 2 and ev["episodes"] == 2
+    assert json.loads((run / "eval.json").read_text())["episodes"] == 3  # the run's own evaluation is untouched
+    out = _run(["hero_sumo.evaluate", str(run), "--checkpoint", "checkpoints/ep-9.pt", "--episodes", "2"])
+    assert out.returncode == 2 and "checkpoints/candidates/ep-000004.pt" in out.stderr and "Traceback" not in out.stderr
+
+
 def test_best_and_last_with_the_same_weights_are_evaluated_once(smoke_run, tmp_path, monkeypatch):
     import shutil
 
