@@ -248,3 +248,29 @@ def test_stage_one_with_robots_beside_puts_a_robot_like_car_close_ahead_in_each_
             assert beside == {i for i in (me.lane_index - 1, me.lane_index + 1) if 0 <= i < 3}, (a, beside)
     finally:
         env.close()
+
+
+def test_stage_one_with_peers_puts_robot_like_cars_ahead_and_behind_at_the_options_speeds():
+    """skills_three_lane_peers: in each lane beside every robot a robot-like SUMO car within 1 m ahead
+    and one within 1 m behind; their speeds span the options' (slow 0.04 to fast 0.14 m/s)."""
+    from hero_sumo.learn.skills import SACConfig, skill_env
+
+    env = skill_env("skills_three_lane_peers", SACConfig(), seed=0, camera_size=32)
+    try:
+        env.reset(seed=0)
+        cs = env.unwrapped.cosim
+        peers = {v: s for v, s in cs.traffic.items() if v.startswith("peer")}
+        assert len(peers) == 8 and all(s.color == pytest.approx((0.0, 0.6, 1.0)) for s in peers.values())
+        for a in env.agents:
+            me = cs.learners[a]
+            for side in (-1, 1):
+                if not 0 <= me.lane_index + side < 3:
+                    continue
+                gaps = [s.x - me.x for s in peers.values() if int(s.lane_id.rsplit("_", 1)[1]) == me.lane_index + side]
+                assert any(0 < g < 1.0 for g in gaps) and any(-1.0 < g < 0 for g in gaps), (a, side, gaps)
+        for _ in range(10):
+            env.step({a: env.action_space(a).sample() * 0 for a in env.agents})
+        speeds = sorted(round(s.speed, 2) for v, s in cs.traffic.items() if v.startswith("peer"))
+        assert speeds[0] <= 0.05 and speeds[-1] >= 0.13, speeds
+    finally:
+        env.close()
