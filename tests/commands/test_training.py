@@ -68,8 +68,8 @@ def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
     # the final selection: both validated checkpoints (the last is one of them) looked at again, the
     # better there is best.pt
     chosen = json.loads((smoke_run / "selection.json").read_text())
-    ranked = [(r["val_score"], r["episode"]) for r in chosen["candidates"]]
-    assert sorted(e for _, e in ranked) == [2, 4] and ranked == sorted(ranked, reverse=True)  # best by validation first
+    ranked = [(-r["val_score"], r["episode"]) for r in chosen["candidates"]]
+    assert sorted(e for _, e in ranked) == [2, 4] and ranked == sorted(ranked)  # best by validation first
     assert chosen["seeds"] == [70_000, 70_001] and chosen["chosen_episode"] in (2, 4)
     assert safe_load(smoke_run / "checkpoints" / "best.pt")["episode"] == chosen["chosen_episode"]
     assert sorted(int(r["episode"]) for r in _rows(smoke_run, "validation.csv") if r["stage"] == "select") == [2, 4]

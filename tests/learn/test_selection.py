@@ -26,11 +26,11 @@ def test_candidates_keep_the_best_few_by_score_and_delete_the_rest(tmp_path):
     c = Candidates(tmp_path, keep=2)
     for ep, score in [(50, 0.1), (100, 0.5), (150, 0.3), (200, 0.5), (250, -0.2)]:
         c.offer(ep, score, _ckpt(ep))
-    assert c.ranked() == [200, 100]  # equal scores: the later episode first
+    assert c.ranked() == [100, 200]  # equal scores: the earlier first, as the periodic best.pt is kept
     assert sorted(p.name for p in (tmp_path / "candidates").iterdir()) == ["ep-000100.pt", "ep-000200.pt"]
-    assert safe_load(c.files()[0])["score"] == 0.5 and float(safe_load(c.files()[1])["learner"]["w"][0]) == 100.0
+    assert safe_load(c.files()[0])["score"] == 0.5 and float(safe_load(c.files()[1])["learner"]["w"][0]) == 200.0
     again = Candidates(tmp_path, keep=2)  # a resumed run reads them back
-    assert again.ranked() == [200, 100]
+    assert again.ranked() == [100, 200]
     again.retain({100, 150})  # validations after the resume point are repeated: their files go
     assert again.ranked() == [100] and not (tmp_path / "candidates" / "ep-000200.pt").exists()
     off = Candidates(tmp_path / "off", keep=0)

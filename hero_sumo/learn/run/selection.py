@@ -31,8 +31,9 @@ def checkpoint_score(val: dict) -> float:
 
 
 class Candidates:
-    """The ``keep`` best validated checkpoints of a run by their periodic validation score (later
-    episodes first among equal scores), one file each in ``checkpoints/candidates/``."""
+    """The ``keep`` best validated checkpoints of a run by their periodic validation score (the
+    earlier first among equal scores, as the periodic ``best.pt`` is chosen: the first is that one),
+    one file each in ``checkpoints/candidates/``."""
 
     def __init__(self, ckpt_dir: Path, keep: int):
         self.dir, self.keep = Path(ckpt_dir) / "candidates", int(keep)
@@ -45,7 +46,7 @@ class Candidates:
         return self.dir / f"ep-{episode:06d}.pt"
 
     def ranked(self) -> list[int]:
-        return sorted(self.index, key=lambda e: (self.index[e], e), reverse=True)
+        return sorted(self.index, key=lambda e: (-self.index[e], e))
 
     def offer(self, episode: int, score: float, checkpoint: dict) -> None:
         if self.keep <= 0:
