@@ -60,6 +60,12 @@ from hero_sumo.learn.run.workers import RayCollector, RolloutCollector, snapshot
 from hero_sumo.learn.skills import evaluate_skills, load_skills, save_skills, train_skills
 
 
+def _close(*closables) -> None:
+    for closable in closables:
+        if closable is not None:
+            closable.close()
+
+
 def _write_json(path: Path, obj) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(obj, indent=2))
@@ -219,18 +225,14 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
         take_validations(validator.drain())
         bar.close()
         timings["stage2_s"] = time.perf_counter() - t1
-        for closable in (collector, validator, env):  # their cores are selection's now
-            if closable is not None:
-                closable.close()
+        _close(collector, validator, env)  # their cores are selection's now
         env = collector = validator = None
         if cfg.eval_episodes:  # a tuning run (no evaluation) is scored by its validations alone
             t2 = time.perf_counter()
             if select_best(run_dir, cfg, skills_path, log) is not None:
                 timings["select_s"] = time.perf_counter() - t2
     finally:
-        for closable in (collector, validator, env):
-            if closable is not None:
-                closable.close()
+        _close(collector, validator, env)
         log.close()
 
     # ---- evaluation -----------------------------------------------------------------------
