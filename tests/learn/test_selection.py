@@ -91,3 +91,10 @@ def test_a_run_of_before_the_selection_reads_back_without_it():
     assert d["select_top"] == 3 and d["select_episodes"] == 100
     del d["select_top"], d["select_episodes"]
     assert config_from_json(d).select_top == 0
+
+
+def test_selection_episodes_that_would_reuse_the_evaluation_seeds_are_refused():
+    with pytest.raises(ValueError, match="select_episodes must be between 0 and 30000"):
+        make_config(str(MERGE), select_episodes=30_001)
+    with pytest.raises(ValueError, match="val_episodes"):
+        make_config(str(MERGE), val_episodes=-1)

@@ -75,6 +75,10 @@ class TrainConfig:
 
         parse_curriculum(self.curriculum)
         self.explore_floor = list(check_floor(self.explore_floor))
+        for name, n, room in (("val_episodes", self.val_episodes, SELECT_SEED0 - VAL_SEED0),
+                              ("select_episodes", self.select_episodes, EVAL_SEED0 - SELECT_SEED0)):
+            if not 0 <= n <= room:  # more would reuse the next range's seeds (selection's or evaluation's)
+                raise ValueError(f"{name} must be between 0 and {room} (its own range of seeds), got {n}")
 
 
 PRESETS = {
