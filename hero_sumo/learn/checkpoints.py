@@ -30,6 +30,17 @@ def atomic_save(obj, path) -> Path:
     return path
 
 
+def atomic_json(obj, path) -> Path:
+    """``obj`` as indented JSON at ``path``, written to a temp file and renamed: never half a file."""
+    import json
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=2))
+    os.replace(tmp, path)
+    return path
+
+
 class CorruptCheckpoint(ValueError):
     """A checkpoint file that cannot be read: empty, cut short, or not a hero_sumo checkpoint."""
 

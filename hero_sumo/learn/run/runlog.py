@@ -24,6 +24,13 @@ VALIDATION_FIELDS = ["stage", "episode", "val_success", "val_collision", "val_of
                      "time_s"]
 
 
+def validation_row(stage: str, episode: int, metrics: dict, score: float, best: float, **more) -> dict:
+    """One row of validation.csv from a greedy validation's metrics."""
+    return {"stage": stage, "episode": episode, "val_success": metrics["success_rate"],
+            "val_collision": metrics["collision_rate"], "val_off_road": metrics["off_road_rate"],
+            "val_reward": metrics["mean_episode_reward"], "score": score, "best": best, **more}
+
+
 class _Csv:
     def __init__(self, path: Path, fields: list[str]):
         new = not path.exists()

@@ -12,14 +12,14 @@ scores the choice uses, so the chosen one's score is not inflated by the first r
 
 from __future__ import annotations
 
-import json
-import os
+import functools
 from pathlib import Path
 
-from hero_sumo.learn.checkpoints import atomic_save, safe_load
+from hero_sumo.learn.checkpoints import atomic_json, atomic_save, safe_load
 from hero_sumo.learn.run.config import SELECT_SEED0, TrainConfig
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env
-from hero_sumo.learn.run.threads import one_thread
+from hero_sumo.learn.run.runlog import validation_row
+from hero_sumo.learn.run.threads import beside
 
 
 def checkpoint_score(val: dict) -> float:
@@ -90,16 +90,12 @@ def _validate_files(cfg: TrainConfig, skills_path: str, files: list[str]) -> lis
 def _validate_in_two(cfg: TrainConfig, skills_path: str, files: list[str]) -> list[dict]:
     """``_validate_files`` with the second half of the files in a second process where there is a
     core for it (the learner's processes have ended by now)."""
-    if (os.cpu_count() or 1) < 2 or len(files) < 2 or cfg.select_episodes < 10:
+    if len(files) < 2 or cfg.select_episodes < 10:
         return _validate_files(cfg, skills_path, files)
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
     half = len(files) // 2
-    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=one_thread) as pool:
-        second = pool.submit(_validate_files, cfg, skills_path, files[half:])
-        first = _validate_files(cfg, skills_path, files[:half])
-        return first + second.result()
+    first, second = beside(functools.partial(_validate_files, cfg, skills_path, files[:half]),
+                           functools.partial(_validate_files, cfg, skills_path, files[half:]))
+    return first + second
 
 
 def select_best(run_dir: Path, cfg: TrainConfig, skills_path: Path, log=None) -> dict | None:
@@ -117,26 +113,19 @@ def select_best(run_dir: Path, cfg: TrainConfig, skills_path: Path, log=None) ->
     if len(files) < 2:
         return None
     results = _validate_in_two(cfg, str(skills_path), [str(f) for f in files])
-    rows = []
-    for f, metrics in zip(files, results, strict=True):
-        state = safe_load(f)
-        rows.append({"checkpoint": f"{f.parent.name}/{f.name}" if f.parent != ckpts else f.name,
-                     "episode": int(state["episode"]), "val_score": state.get("score"),
-                     "score": checkpoint_score(metrics), **metrics})
-    chosen = max(rows, key=lambda r: (r["score"], r["episode"]))
-    state = safe_load(ckpts / chosen["checkpoint"])
-    atomic_save({"algo": state["algo"], "episode": chosen["episode"], "best": chosen["score"],
-                 "selected_from": chosen["checkpoint"], "learner": state["learner"]}, ckpts / "best.pt")
+    states = [safe_load(f) for f in files]
+    rows = [{"checkpoint": str(f.relative_to(ckpts)), "episode": int(state["episode"]), "val_score": state.get("score"),
+             "score": checkpoint_score(metrics), **metrics} for f, state, metrics in zip(files, states, results, strict=True)]
+    i = max(range(len(rows)), key=lambda k: (rows[k]["score"], rows[k]["episode"]))
+    chosen = rows[i]
+    atomic_save({"algo": states[i]["algo"], "episode": chosen["episode"], "best": chosen["score"],
+                 "selected_from": chosen["checkpoint"], "learner": states[i]["learner"]}, ckpts / "best.pt")
     record = {"episodes": cfg.select_episodes, "seeds": [SELECT_SEED0, SELECT_SEED0 + cfg.select_episodes - 1],
               "chosen_episode": chosen["episode"], "candidates": rows}
-    tmp = Path(run_dir) / ".selection.json.tmp"
-    tmp.write_text(json.dumps(record, indent=2))
-    os.replace(tmp, Path(run_dir) / "selection.json")
+    atomic_json(record, Path(run_dir) / "selection.json")
     if log is not None:
         for r in rows:
-            log.val_row({"stage": "select", "episode": r["episode"], "val_success": r["success_rate"],
-                         "val_collision": r["collision_rate"], "val_off_road": r["off_road_rate"],
-                         "val_reward": r["mean_episode_reward"], "score": r["score"], "best": chosen["score"]})
+            log.val_row(validation_row("select", r["episode"], r, r["score"], chosen["score"]))
     return record
 
 

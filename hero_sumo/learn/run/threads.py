@@ -22,3 +22,19 @@ def one_thread() -> None:
 
     torch.set_num_threads(1)
     threadpool_limits(limits=1)
+
+
+def beside(here, there):
+    """``(here(), there())``, with ``there`` (a picklable callable, e.g. a ``functools.partial`` of a
+    module-level function) in a second, spawned, one-thread process while this one runs ``here``,
+    so that a final evaluation does not leave the second core idle; on one core, one after the other."""
+    import os
+
+    if (os.cpu_count() or 1) < 2:
+        return here(), there()
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=one_thread) as pool:
+        future = pool.submit(there)
+        return here(), future.result()

@@ -22,6 +22,7 @@ seed is ``episode_seed(cfg.seed, e)`` either way.
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
@@ -33,7 +34,14 @@ from pathlib import Path
 import torch
 
 from hero_sumo.learn.algos import ALGOS
-from hero_sumo.learn.checkpoints import NonFiniteLoss, atomic_save, check_finite, checkpoint_file, safe_load
+from hero_sumo.learn.checkpoints import (
+    NonFiniteLoss,
+    atomic_json,
+    atomic_save,
+    check_finite,
+    checkpoint_file,
+    safe_load,
+)
 from hero_sumo.learn.run.config import (
     EVAL_SEED0,
     PRESETS,
@@ -51,10 +59,10 @@ from hero_sumo.learn.run.config import (
 )
 from hero_sumo.learn.run.curriculum import episode_plan
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
-from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows
+from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows, validation_row
 from hero_sumo.learn.run.selection import Candidates, select_best
 from hero_sumo.learn.run.selection import checkpoint_score as _score
-from hero_sumo.learn.run.threads import one_thread
+from hero_sumo.learn.run.threads import beside, one_thread
 from hero_sumo.learn.run.validation import InlineValidation, ValidationWorker
 from hero_sumo.learn.run.workers import RayCollector, RolloutCollector, snapshot
 from hero_sumo.learn.skills import evaluate_skills, load_skills, save_skills, train_skills
@@ -67,9 +75,7 @@ def _close(*closables) -> None:
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
+    atomic_json(obj, path)
 
 
 def _prepare(cfg: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
@@ -182,10 +188,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
                     best = score
                     atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "best.pt")
                 validated.add(ep)
-                log.val_row({"stage": "option", "episode": ep, "val_success": val["success_rate"],
-                             "val_collision": val["collision_rate"], "val_off_road": val["off_road_rate"],
-                             "val_reward": val["mean_episode_reward"], "score": score, "best": best,
-                             "time_s": time.perf_counter() - t0})
+                log.val_row(validation_row("option", ep, val, score, best, time_s=time.perf_counter() - t0))
 
         for ep, weights in pending_val:
             validator.submit(ep, weights)
@@ -346,16 +349,8 @@ def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple
     if safe_load(best_file)["episode"] == last_state["episode"]:
         best = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
         return best, {**best, "checkpoint": "last.pt", "checkpoint_episode": last_state["episode"]}
-    if (os.cpu_count() or 1) < 2:
-        return (evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent),
-                evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent, checkpoint="last"))
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=one_thread) as pool:
-        last = pool.submit(evaluate_run, run_dir, cfg.eval_episodes, None, cfg, None, "last")
-        best = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
-        return best, last.result()
+    return beside(functools.partial(evaluate_run, run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent),
+                  functools.partial(evaluate_run, run_dir, cfg.eval_episodes, None, cfg, None, "last"))
 
 
 def trained_agents(cfg: TrainConfig, instead: str | None = None) -> list[str]:
