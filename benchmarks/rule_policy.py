@@ -1,11 +1,13 @@
-"""python benchmarks/rule_policy.py SCENARIO [--skills SKILLS.pt] [--episodes 100] [--env KEY=VALUE ...] [--out F.json]
+"""python benchmarks/rule_policy.py SCENARIO [--skills SKILLS.pt] [--episodes 100] [--env KEY=VALUE ...]
+                                   [--rule KEY=VALUE ...] [--out F.json]
 
 The scripted rule policy on a scenario's evaluation seeds (100,000+, the env options of a run on
 it, and those of ``--env`` as ``train --env`` takes them, e.g. ``--env shuffle_starts=true`` for
 the suite's series, which train with shuffled starts): with the learned skills of
 ``--skills``, or without it on the scripted skills (privileged lane geometry). The scripted
 skills' row is the ceiling of what the rule policy can do there; the learned skills' row is the
-one the comparisons report. Prints one JSON line with the rates; ``--out`` also writes it.
+one the comparisons report. ``--rule`` sets a field of ``RuleConfig`` (e.g. ``--rule
+lane_change_speed_max=0.14``: plan each lane change's gap for speeds up to 0.14 m/s). Prints one JSON line with the rates; ``--out`` also writes it.
 """
 
 from __future__ import annotations
@@ -22,17 +24,21 @@ def main(argv=None) -> int:
     p.add_argument("--skills", help="a skills.pt (default: the scripted skills)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE", help="an env option, as train --env")
+    p.add_argument("--rule", action="append", default=[], metavar="KEY=VALUE", help="a RuleConfig field")
     p.add_argument("--out", help="also write the JSON here")
     args = p.parse_args(argv)
     if args.skills and not Path(args.skills).is_file():
         print(f"error: {args.skills}: skills file not found", file=sys.stderr)
         return 2
     from hero_sumo.envs import make_config as make_env_config
+    from hero_sumo.task.controllers import RuleConfig
     from hero_sumo.train import parse_assignments
 
     try:
         env_options = parse_assignments(args.env, "env")
         make_env_config(**env_options)
+        rule_options = parse_assignments(args.rule, "rule")
+        rule_cfg = RuleConfig(**rule_options)
     except (TypeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -53,11 +59,11 @@ def main(argv=None) -> int:
     else:
         env = parallel_env(args.scenario, level="option", seed=EVAL_SEED0, **cfg.env)
     try:
-        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + args.episodes))
+        metrics, _ = run_episodes(env, RulePolicy(rule_cfg), range(EVAL_SEED0, EVAL_SEED0 + args.episodes))
     finally:
         env.close()
     rec = {"algo": "rule", "scenario": args.scenario, "skills": args.skills or "scripted", "episodes": args.episodes,
-           "env": env_options, **{k: v for k, v in metrics.items() if k.endswith("_rate")}}
+           "env": env_options, "rule": rule_options, **{k: v for k, v in metrics.items() if k.endswith("_rate")}}
     line = json.dumps(rec)
     print(line)
     if args.out:

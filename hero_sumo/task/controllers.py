@@ -56,7 +56,8 @@ class RuleConfig:
     follow_gap: float = 0.3  # m: slow down when anything in my lane is this close ahead
     body_gap: float = 0.27  # m between centres that must stay free beside me in the target lane
     lane_change_time: float = 6.5  # s a scripted lane change takes ...
-    lane_change_speed: float = 0.12  # ... at this speed: what the gap must allow for
+    lane_change_speed: float = 0.12  # ... at this speed: what the gap must allow for ...
+    lane_change_speed_max: float | None = None  # ... and up to this speed (None: that speed alone); see _clear
     last_resort_gap: float = 0.1  # m to the blocker: change lane if only the body gap is free
     make_room: float = 0.9  # m: a blocked robot in the next lane up to this far ahead -> slow down
 
@@ -107,10 +108,13 @@ class RulePolicy:
 
 
     def _clear(self, me, o, last_resort: bool) -> bool:
-        """Will ``o`` stay clear of me while I change into its lane (at constant speeds)?"""
+        """Will ``o`` stay clear of me while I change into its lane (at constant speeds)? A lane change
+        driven anywhere in [lane_change_speed, lane_change_speed_max] must stay clear: the fastest
+        closes on a robot ahead, the slowest is closed on from behind."""
         cfg = self.cfg
         ds = o.s - me.s
-        closing = (cfg.lane_change_speed - o.speed) if ds > 0 else (o.speed - cfg.lane_change_speed)
+        fastest = cfg.lane_change_speed if cfg.lane_change_speed_max is None else cfg.lane_change_speed_max
+        closing = (fastest - o.speed) if ds > 0 else (o.speed - cfg.lane_change_speed)
         need = cfg.body_gap + (0.0 if last_resort else max(closing, 0.0) * cfg.lane_change_time)
         return abs(ds) > need
 

@@ -1,5 +1,5 @@
 """The rule policy on three_lane with a set of skills: outcomes, who collides running which option,
-how lane changes end, and the first lane changes step by step (lane, offset, heading error).
+how lane changes end, each option's speed, and the first lane changes step by step (lane, offset, heading error).
 
     python results/three_lane_skills/diagnose.py SKILLS.pt|scripted [EPISODES] [SCENARIO]   (from the repository root;
     SCENARIO default scenarios/three_lane.sumocfg)
@@ -22,6 +22,7 @@ def main(which: str, episodes: int, scenario: str = "scenarios/three_lane.sumocf
     kw = {} if which == "scripted" else {"skills": LearnedSkills(load_skills(which))}
     env = parallel_env(scenario, level="option", seed=0, shuffle_starts=True, camera_size=32, **kw)
     rule, outcomes, hits, ends, traces = RulePolicy(), collections.Counter(), collections.Counter(), collections.Counter(), []
+    speeds = collections.defaultdict(list)  # option -> the robot's speed from its 3rd step on
     for ep in range(episodes):
         env.reset(seed=100_000 + ep)
         u, infos, running = env.unwrapped, {}, {}
@@ -29,6 +30,8 @@ def main(which: str, episodes: int, scenario: str = "scenarios/three_lane.sumocf
             _, _, _, _, infos = env.step(rule(env))
             for a in u.agents:
                 o, me = u.option_states.get(a), u.cosim.learners[a]
+                if o is not None and o.outcome is None and o.steps >= 3:
+                    speeds[NAMES[o.option]].append(me.speed)
                 if o is not None and o.option == Option.LANE_CHANGE:
                     trace = running.setdefault(id(o), [])
                     trace.append((o.steps, me.lane_index, o.lane_index, round(me.lane_offset, 3),
@@ -49,6 +52,8 @@ def main(which: str, episodes: int, scenario: str = "scenarios/three_lane.sumocf
     env.close()
     print(f"{which}: {dict(outcomes)}")
     print("lane changes that ended:", dict(ends))
+    print("speed by option, m/s (mean [10th, 90th percentile]):", {
+        k: f"{sum(v) / len(v):.3f} [{sorted(v)[len(v) // 10]:.3f}, {sorted(v)[9 * len(v) // 10]:.3f}]" for k, v in sorted(speeds.items())})
     for key, n in hits.most_common():
         print(f"  {n:3d}  {' / '.join(key)}")
     for trace in traces:

@@ -27,6 +27,24 @@ def test_rule_policy_solves_the_merge_over_50_seeded_episodes():
     assert all(e["length"] < 200 for e in episodes if e["success"])  # success ends the episode early
 
 
+def test_the_rule_policy_plans_a_lane_change_for_its_fastest_speed_ahead_and_its_slowest_behind():
+    """The gap to a robot in the target lane must outlast the lane change (6.5 s): one ahead is closed
+    on at the fastest speed the change may drive, one behind closes on its slowest."""
+    from types import SimpleNamespace as NS
+
+    from hero_sumo.task.controllers import RuleConfig
+
+    me = NS(s=0.0)
+    ahead, behind = NS(s=0.45, speed=0.10), NS(s=-0.45, speed=0.14)
+    single, band = RulePolicy(), RulePolicy(RuleConfig(lane_change_speed_max=0.14))
+    # at 0.12 m/s alone: 0.27 + 0.02 x 6.5 = 0.40 m is needed either side, 0.45 is clear
+    assert single._clear(me, ahead, False) and single._clear(me, behind, False)
+    # planned for up to 0.14 m/s the robot ahead needs 0.27 + 0.04 x 6.5 = 0.53 m; the one behind still 0.40
+    assert not band._clear(me, ahead, False) and band._clear(me, behind, False)
+    assert band._clear(me, ahead, True)  # the last resort asks for the body gap alone
+    assert RulePolicy(RuleConfig(lane_change_speed_max=0.12))._clear(me, ahead, False)  # max = speed: today's rule
+
+
 def test_a_policy_that_never_changes_lane_never_succeeds():
     env = hero_sumo.parallel_env(MERGE, level="option")
     metrics, episodes = run_episodes(env, keep_lane_policy, range(10))
@@ -101,9 +119,12 @@ def test_rule_policy_benchmark_takes_env_options_and_refuses_a_bad_one_in_one_li
     assert bad.returncode == 2 and bad.stdout == ""
     assert bad.stderr.count("\n") == 1 and "shufle_starts" in bad.stderr and "shuffle_starts" in bad.stderr
     out = tmp_path / "rule.json"
-    good = subprocess.run([*script, "--episodes", "2", "--env", "shuffle_starts=true", "--out", str(out)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    bad_rule = subprocess.run([*script, "--rule", "lane_change_max=0.14"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert bad_rule.returncode == 2 and bad_rule.stderr.count("\n") == 1 and "lane_change_max" in bad_rule.stderr
+    good = subprocess.run([*script, "--episodes", "2", "--env", "shuffle_starts=true", "--rule", "lane_change_speed_max=0.14",
+                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert good.returncode == 0, good.stderr
     rec = json.loads(out.read_text())
     assert rec["env"] == {"shuffle_starts": True} and rec["episodes"] == 2 and rec["skills"] == "scripted"
+    assert rec["rule"] == {"lane_change_speed_max": 0.14}
     assert 0.0 <= rec["success_rate"] <= 1.0 and rec["success_rate"] + rec["collision_rate"] <= 1.0
