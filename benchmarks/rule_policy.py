@@ -31,7 +31,7 @@ def main(argv=None) -> int:
         print(f"error: {args.skills}: skills file not found", file=sys.stderr)
         return 2
     from hero_sumo.envs import make_config as make_env_config
-    from hero_sumo.task.controllers import RuleConfig
+    from hero_sumo.task.controllers import RuleConfig, rule_settings
     from hero_sumo.train import parse_assignments
 
     try:
@@ -63,7 +63,7 @@ def main(argv=None) -> int:
     finally:
         env.close()
     rec = {"algo": "rule", "scenario": args.scenario, "skills": args.skills or "scripted", "episodes": args.episodes,
-           "env": env_options, "rule": rule_options, **{k: v for k, v in metrics.items() if k.endswith("_rate")}}
+           "env": env_options, "rule": rule_settings(rule_cfg), **{k: v for k, v in metrics.items() if k.endswith("_rate")}}
     line = json.dumps(rec)
     print(line)
     if args.out:

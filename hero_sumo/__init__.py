@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.3.2"
+__version__ = "0.3.3"
 
 _FACE = {
     "HeroParallelEnv": "hero_sumo.envs",

@@ -56,7 +56,7 @@ def _rule_row(path: Path, scenario: str, skills_path: Path, cfg, episodes: int, 
     from hero_sumo.learn.run.config import EVAL_SEED0
     from hero_sumo.learn.run.rollout import option_env
     from hero_sumo.learn.skills import load_skills
-    from hero_sumo.task.controllers import RulePolicy
+    from hero_sumo.task.controllers import RulePolicy, rule_settings
 
     env = option_env(scenario, load_skills(skills_path), cfg, seed=EVAL_SEED0)
     try:
@@ -64,7 +64,7 @@ def _rule_row(path: Path, scenario: str, skills_path: Path, cfg, episodes: int, 
     finally:
         env.close()
     path.parent.mkdir(parents=True, exist_ok=True)  # OUT/skills may not exist where the skills are another comparison's
-    atomic_text(path, json.dumps({"algo": "rule", **fields, **metrics}, indent=2))
+    atomic_text(path, json.dumps({"algo": "rule", **fields, "rule": rule_settings(), **metrics}, indent=2))
 
 
 def _env_options(extra: list[str] | None) -> dict:

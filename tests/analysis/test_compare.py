@@ -306,5 +306,6 @@ def test_the_rule_row_on_a_held_out_scenario_is_measured_with_the_series_env(tmp
     row = json.loads((out / "skills" / "rule-0_bend_heldout.json").read_text())
     assert row["algo"] == "rule" and row["evaluated_on"] == "bend_heldout" and row["skill_set"] == 0
     assert row["shuffle_starts"] is True and row["episodes"] == 1 and row["skills"] == str(root / "set-0" / "skills.pt")
+    assert row["rule"] == {"lane_change_speed_max": 0.14}  # which rule measured it (the band since 0.3.3)
     assert row["success_rate"] + row["collision_rate"] + row["off_road_rate"] <= 1.0
     assert [r["skill_set"] for r in rule_rows(out, "bend_heldout")] == [0] and rule_rows(out) == []

@@ -36,13 +36,14 @@ def test_the_rule_policy_plans_a_lane_change_for_its_fastest_speed_ahead_and_its
 
     me = NS(s=0.0)
     ahead, behind = NS(s=0.45, speed=0.10), NS(s=-0.45, speed=0.14)
-    single, band = RulePolicy(), RulePolicy(RuleConfig(lane_change_speed_max=0.14))
+    single, band = RulePolicy(RuleConfig(lane_change_speed_max=None)), RulePolicy()  # before 0.3.3; the default band
     # at 0.12 m/s alone: 0.27 + 0.02 x 6.5 = 0.40 m is needed either side, 0.45 is clear
     assert single._clear(me, ahead, False) and single._clear(me, behind, False)
     # planned for up to 0.14 m/s the robot ahead needs 0.27 + 0.04 x 6.5 = 0.53 m; the one behind still 0.40
     assert not band._clear(me, ahead, False) and band._clear(me, behind, False)
     assert band._clear(me, ahead, True)  # the last resort asks for the body gap alone
-    assert RulePolicy(RuleConfig(lane_change_speed_max=0.12))._clear(me, ahead, False)  # max = speed: today's rule
+    assert RulePolicy(RuleConfig(lane_change_speed_max=0.12))._clear(me, ahead, False)  # max = speed: the old rule
+    assert RuleConfig().lane_change_speed_max == 0.14
 
 
 def test_a_policy_that_never_changes_lane_never_succeeds():

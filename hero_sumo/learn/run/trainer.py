@@ -302,7 +302,7 @@ def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = No
                          skills_agent=None) -> dict:
     """The rule policy on the run's learned skills and the same evaluation seeds: the reference row."""
     from hero_sumo.envs.policies import run_episodes
-    from hero_sumo.task.controllers import RulePolicy
+    from hero_sumo.task.controllers import RulePolicy, rule_settings
 
     run_dir = Path(run_dir)
     cfg = cfg or load_run_config(run_dir)
@@ -313,7 +313,7 @@ def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = No
     finally:
         env.close()
     return {"algo": "rule", "scenario": portable_path(str(scenario or cfg.scenario), run_dir), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1],
-            **metrics}
+            "rule": rule_settings(), **metrics}
 
 
 def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg: TrainConfig | None = None,
