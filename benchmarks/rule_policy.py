@@ -7,7 +7,8 @@ the suite's series, which train with shuffled starts): with the learned skills o
 ``--skills``, or without it on the scripted skills (privileged lane geometry). The scripted
 skills' row is the ceiling of what the rule policy can do there; the learned skills' row is the
 one the comparisons report. ``--rule`` sets a field of ``RuleConfig`` (e.g. ``--rule
-lane_change_speed_max=0.14``: plan each lane change's gap for speeds up to 0.14 m/s). Prints one JSON line with the rates; ``--out`` also writes it.
+lane_change_speed_max=null``: the rule before 0.3.3, which planned each lane change's gap for 0.12
+m/s alone). Prints one JSON line with the rates; ``--out`` also writes it.
 """
 
 from __future__ import annotations

@@ -64,6 +64,11 @@ class RuleConfig:
     last_resort_gap: float = 0.1  # m to the blocker: change lane if only the body gap is free
     make_room: float = 0.9  # m: a blocked robot in the next lane up to this far ahead -> slow down
 
+    def __post_init__(self):
+        if self.lane_change_speed_max is not None and not self.lane_change_speed_max >= self.lane_change_speed:
+            raise ValueError(f"RuleConfig: lane_change_speed_max ({self.lane_change_speed_max}) must be at least "
+                             f"lane_change_speed ({self.lane_change_speed}), or null for that speed alone")
+
 
 def rule_settings(cfg: RuleConfig | None = None) -> dict:
     """The fields of ``cfg`` that differ from the rule before 0.3.3, for the record of a rule row."""

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import hero_sumo
 from hero_sumo.envs.policies import RandomPolicy, keep_lane_policy, run_episodes
@@ -44,6 +45,8 @@ def test_the_rule_policy_plans_a_lane_change_for_its_fastest_speed_ahead_and_its
     assert band._clear(me, ahead, True)  # the last resort asks for the body gap alone
     assert RulePolicy(RuleConfig(lane_change_speed_max=0.12))._clear(me, ahead, False)  # max = speed: the old rule
     assert RuleConfig().lane_change_speed_max == 0.14
+    with pytest.raises(ValueError, match="lane_change_speed_max"):
+        RuleConfig(lane_change_speed_max=0.1)  # a band whose top is below its bottom
 
 
 def test_a_policy_that_never_changes_lane_never_succeeds():
