@@ -74,10 +74,6 @@ def _close(*closables) -> None:
             closable.close()
 
 
-def _write_json(path: Path, obj) -> None:
-    atomic_json(obj, path)
-
-
 def _prepare(cfg: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
     """The run's config: the saved one when resuming (a new ``episodes`` extends it), else ``cfg``,
     written to config.json."""
@@ -89,7 +85,7 @@ def _prepare(cfg: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
         return saved
     if (run_dir / "metrics.csv").exists():
         raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --run-dir")
-    _write_json(run_dir / "config.json", portable_config(config_to_json(cfg), run_dir))
+    atomic_json(portable_config(config_to_json(cfg), run_dir), run_dir / "config.json")
     return cfg
 
 
@@ -106,7 +102,7 @@ def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0:
 
     def log_skill(row):
         if row.get("phase") == "select":  # the choice between the cloned and the final skills
-            _write_json(run_dir / "skills_selection.json", {k: v for k, v in row.items() if k not in ("stage", "phase")})
+            atomic_json({k: v for k, v in row.items() if k not in ("stage", "phase")}, run_dir / "skills_selection.json")
             return
         log.row({**row, "time_s": time.perf_counter() - t0})
         bar.set_postfix(dev=f"{row.get('mean_abs_deviation', 0):.3f}", lc=row.get("lane_change_success", 0))
@@ -116,7 +112,7 @@ def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0:
     bar.close()
     skill_eval = evaluate_skills(sc, agent, episodes=cfg.sac.eval_episodes)
     save_skills(agent, run_dir / "skills.pt", {"eval": skill_eval, "scenario": sc})
-    _write_json(run_dir / "skills_eval.json", skill_eval)
+    atomic_json(skill_eval, run_dir / "skills_eval.json")
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True,
@@ -154,7 +150,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
             timings["stage1_s"] = time.perf_counter() - t0
         if skills_only:
             result = {"skills": str(skills_path), **json.loads((run_dir / "skills_eval.json").read_text()), "timings": timings}
-            _write_json(run_dir / "skills_eval.json", result)
+            atomic_json(result, run_dir / "skills_eval.json")
             return result
         skills_agent = load_skills(skills_path)
 
@@ -241,14 +237,14 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
     # ---- evaluation -----------------------------------------------------------------------
     if cfg.eval_episodes == 0:  # a tuning run: its validations are what counts
         result = {"algo": cfg.algo, "episodes": 0, "timings": timings}
-        _write_json(run_dir / "eval.json", result)
+        atomic_json(result, run_dir / "eval.json")
         return result
     result, last = evaluate_checkpoints(run_dir, cfg, skills_agent)
     result["timings"] = timings
     _save_policy(learner, ckpt_dir)
     if last is not None:  # the last checkpoint too: a comparison reports both
-        _write_json(run_dir / "eval_last.json", last)
-    _write_json(run_dir / "eval.json", result)  # last: its presence marks the run complete
+        atomic_json(last, run_dir / "eval_last.json")
+    atomic_json(result, run_dir / "eval.json")  # last: its presence marks the run complete
     plot_curves(run_dir)
     return result
 
