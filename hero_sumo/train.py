@@ -34,8 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train on more scenarios with as many learners: each episode draws one of them (repeatable)")
     p.add_argument("--skills-scenario", help="scenario for stage 1 (default: skills.sumocfg beside SCENARIO)")
     p.add_argument("--warm-start", type=int, help="episodes of the rule policy that warm-start stage 2 (0: from scratch)")
-    p.add_argument("--curriculum", help="stage 2's curriculum: none, or merger-first[:FRACTION] (the rule policy "
-                                        "drives the partners for that fraction of the episodes, default 0.25)")
+    p.add_argument("--curriculum", help="stage 2's curriculum: none, or merger-first[:FRACTION[:HANDOVER]] (the rule "
+                                        "policy drives the partners for that fraction of the episodes, default 0.25, "
+                                        "then each with a probability falling to 0 over HANDOVER of them, default 0)")
+    p.add_argument("--learn-from-scripted", action="store_true",
+                   help="store a scripted partner's transitions in its own replay too (off-policy learners)")
     p.add_argument("--explore-floor", metavar="START,END,FRACTION",
                    help="the exploration floor ε of every learner that samples options: from START to END over "
                         "FRACTION of the episodes (START alone: constant; START,END: over half the run; 0: none)")
@@ -89,6 +92,8 @@ def config_from_args(args):
         overrides["warm_start_episodes"] = args.warm_start
     if args.curriculum is not None:
         overrides["curriculum"] = args.curriculum
+    if args.learn_from_scripted:
+        overrides["learn_from_scripted"] = True
     if args.explore_floor is not None:
         try:
             floor = [float(x) for x in args.explore_floor.split(",")]

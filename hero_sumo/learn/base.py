@@ -30,6 +30,7 @@ class Learner(abc.ABC):
     name: str = ""
     config_class: type | None = None
     policy_keys: tuple[str, ...] = ()  # the modules greedy acting needs: what checkpoints/policy.pt holds
+    off_policy: bool = True  # learns from a replay of any behaviour's transitions (not only its own episodes')
 
     def __init__(self, agents: list[str], obs_dim: int, cfg, seed: int):
         self.cfg, self.agents, self.obs_dim = cfg, list(agents), obs_dim

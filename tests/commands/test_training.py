@@ -75,8 +75,9 @@ def test_smoke_preset_runs_both_stages_end_to_end(smoke_run):
     assert sorted(int(r["episode"]) for r in _rows(smoke_run, "validation.csv") if r["stage"] == "select") == [2, 4]
     assert json.loads((smoke_run / "eval.json").read_text())["checkpoint_episode"] == chosen["chosen_episode"]
     # the default plan: the floor from 0.2 down to 0.05 over half the run, the partners scripted in episode 1
-    plan = [(float(r["explore_floor"]), r["scripted_partners"]) for r in rows if r["stage"] == "option"]
-    assert plan == [(0.2, "1"), (0.125, "0"), (0.05, "0"), (0.05, "0")]
+    plan = [(float(r["explore_floor"]), float(r["scripted_partners"]), int(r["scripted"])) for r in rows
+            if r["stage"] == "option"]
+    assert plan == [(0.2, 1.0, 2), (0.125, 0.0, 0), (0.05, 0.0, 0), (0.05, 0.0, 0)]  # merge: two partners
     selection = json.loads((smoke_run / "skills_selection.json").read_text())
     assert {"score_cloned", "score_final"} <= set(selection)
     ev = json.loads((smoke_run / "eval.json").read_text())

@@ -17,18 +17,43 @@ def test_plan_of_an_episode_follows_the_floor_schedule_and_the_merger_first_stag
     cfg = make_config(str(MERGE), episodes=100, curriculum="merger-first:0.3", explore_floor=[0.4, 0.1, 0.5])
     floors = [episode_plan(cfg, e).floor for e in (1, 26, 51, 52, 100)]
     assert floors == pytest.approx([0.4, 0.25, 0.1, 0.1, 0.1])
-    assert [episode_plan(cfg, e).scripted_partners for e in (1, 30, 31, 100)] == [True, True, False, False]
+    assert [episode_plan(cfg, e).scripted_share for e in (1, 30, 31, 100)] == [1.0, 1.0, 0.0, 0.0]
     plain = make_config(str(MERGE), episodes=100, curriculum="none", explore_floor=[0, 0, 1])
-    assert episode_plan(plain, 1) == EpisodePlan(0.0, False)
+    assert (episode_plan(plain, 1).floor, episode_plan(plain, 1).scripted_share) == (0.0, 0.0)
     default = make_config(str(MERGE), episodes=100)  # the merge ablation's choice
-    assert episode_plan(default, 1) == EpisodePlan(0.2, True) and episode_plan(default, 26) == EpisodePlan(0.125, False)
+    assert [(episode_plan(default, e).floor, episode_plan(default, e).scripted_share) for e in (1, 26)] == [
+        (0.2, 1.0), (0.125, 0.0)]
+    assert not episode_plan(default, 1).store_scripted
 
 
-@pytest.mark.parametrize("spec", ["merger_first", "none:0.5", "merger-first:x", "merger-first:1.5"])
+def test_a_gradual_handover_scripts_each_partner_with_a_falling_probability_drawn_from_the_seed():
+    cfg = make_config(str(MERGE), episodes=100, curriculum="merger-first:0.2:0.5", learn_from_scripted=True)
+    shares = [episode_plan(cfg, e).scripted_share for e in (1, 20, 21, 45, 70, 71, 100)]
+    assert shares == pytest.approx([1.0, 1.0, 0.98, 0.5, 0.0, 0.0, 0.0])
+    assert episode_plan(cfg, 45).store_scripted
+    partners = [f"p{i}" for i in range(4)]
+    assert episode_plan(cfg, 1).scripted(partners) == set(partners) and episode_plan(cfg, 80).scripted(partners) == set()
+    # the draws: a function of the run's seed and the episode alone, near the share over many episodes
+    assert episode_plan(cfg, 45).scripted(partners) == episode_plan(cfg, 45).scripted(partners)
+    half = EpisodePlan(scripted_share=0.5)
+    counts = [len(EpisodePlan(scripted_share=0.5, draw_seed=s).scripted(partners)) for s in range(400)]
+    assert np.mean(counts) == pytest.approx(2.0, abs=0.2) and half.scripted(partners) == half.scripted(partners)
+    other = make_config(str(MERGE), episodes=100, curriculum="merger-first:0.2:0.5", seed=1)
+    assert any(episode_plan(cfg, e).scripted(partners) != episode_plan(other, e).scripted(partners) for e in range(30, 60))
+
+
+def test_learning_from_scripted_partners_is_refused_for_an_on_policy_learner():
+    with pytest.raises(ValueError, match="learn_from_scripted needs an off-policy learner: coma"):
+        make_config(str(MERGE), algo="coma", learn_from_scripted=True)
+
+
+@pytest.mark.parametrize("spec", ["merger_first", "none:0.5", "merger-first:x", "merger-first:1.5",
+                                  "merger-first:0.5:0.6", "merger-first:0.2:-0.1", "merger-first:0.2:0.3:0.1"])
 def test_a_bad_curriculum_is_refused_naming_what_is_accepted(spec):
     with pytest.raises(ValueError, match="curriculum"):
         make_config(str(MERGE), curriculum=spec)
-    assert parse_curriculum("merger-first") == ("merger-first", 0.25)
+    assert parse_curriculum("merger-first") == ("merger-first", 0.25, 0.0)
+    assert parse_curriculum("merger-first:0.3:0.4") == ("merger-first", 0.3, 0.4)
 
 
 @pytest.mark.parametrize("floor", [[0.2], [1.0, 0.0, 0.5], [0.2, 0.1, 0.0], ["a", 0, 1]])
@@ -106,10 +131,14 @@ def test_scripted_partners_follow_the_rule_policy_and_only_the_merger_is_stored(
     env = parallel_env(MERGE, level="option", camera_size=32, time_limit=6.0)
     try:
         probe = _Probe(list(env.possible_agents))
-        run_episode(env, probe, 3, explore=True, train=True, plan=EpisodePlan(0.25, scripted_partners=True))
+        episode, _ = run_episode(env, probe, 3, explore=True, train=True, plan=EpisodePlan(0.25, scripted_share=1.0))
         merger = env.unwrapped.merger
         assert probe.acted == {merger} and set(probe.stored) == {merger} and set(probe.opponents) == {merger}
-        assert probe.option_floor == 0.25
+        assert probe.option_floor == 0.25 and episode["scripted"] == len(env.possible_agents) - 1
+        # learning from them: the rule still acts for the partners, and their transitions are stored
+        probe = _Probe(list(env.possible_agents))
+        run_episode(env, probe, 3, explore=True, train=True, plan=EpisodePlan(0.25, 1.0, store_scripted=True))
+        assert probe.acted == {merger} and set(probe.stored) == set(probe.opponents) == set(env.possible_agents)
         probe = _Probe(list(env.possible_agents))
         run_episode(env, probe, 3, explore=True, train=True, plan=EpisodePlan())
         assert probe.acted == set(env.possible_agents) == set(probe.stored)

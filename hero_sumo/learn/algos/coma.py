@@ -49,6 +49,7 @@ def counterfactual_baseline(q_all: torch.Tensor, pi: torch.Tensor) -> torch.Tens
 
 class COMA(Learner):
     name = "coma"
+    off_policy = False  # on-policy: trains on its own episodes
     policy_keys = ("actor",)
     config_class = COMAConfig
 

@@ -82,6 +82,7 @@ class ValueNorm:
 
 class MAPPO(Learner):
     name = "mappo"
+    off_policy = False  # on-policy: trains on its own episodes
     policy_keys = ("actor",)
     config_class = MAPPOConfig
 

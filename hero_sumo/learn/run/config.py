@@ -66,6 +66,9 @@ class TrainConfig:
     # partners for that fraction of the run); the default is what the merge ablation chose
     # (results/merge_ablation), with the floor below
     curriculum: str = "merger-first"
+    # while the rule policy drives a partner, its transitions are stored in its own replay too, so
+    # that it learns the partner's role off-policy before it is handed over (off-policy learners)
+    learn_from_scripted: bool = False
     # the exploration floor ε of every learner that samples options: START, END, FRACTION (ε falls
     # from START to END over FRACTION of the episodes); 0, 0: none
     explore_floor: list = field(default_factory=lambda: [0.2, 0.05, 0.5])
@@ -74,6 +77,9 @@ class TrainConfig:
         from hero_sumo.learn.run.curriculum import check_floor, parse_curriculum
 
         parse_curriculum(self.curriculum)
+        if self.learn_from_scripted and not ALGOS[self.algo][0].off_policy:
+            raise ValueError(f"learn_from_scripted needs an off-policy learner: {self.algo} learns from its own "
+                             "episodes only (drop --learn-from-scripted)")
         self.explore_floor = list(check_floor(self.explore_floor))
         for name, n, room in (("val_episodes", self.val_episodes, SELECT_SEED0 - VAL_SEED0),
                               ("select_episodes", self.select_episodes, EVAL_SEED0 - SELECT_SEED0)):

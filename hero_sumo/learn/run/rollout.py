@@ -35,15 +35,17 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
     ended), what a learner without an opponent model knows of the others at s'.
 
     A ``plan`` (the run's curriculum, :func:`hero_sumo.learn.run.curriculum.episode_plan`) sets the
-    exploration floor and may hand the partners to the rule policy: their options are the rule's,
-    seen by the merger as any partner's, and their own transitions are not stored."""
+    exploration floor and may hand partners to the rule policy: their options are the rule's, seen
+    by the merger as any partner's, and their own transitions are stored only if the plan says so
+    (``store_scripted``). The episode's record counts them (``scripted``)."""
     obs, infos = env.reset(seed=seed)
     agents = list(env.possible_agents)
     plan = plan or EpisodePlan()
     learner.option_floor = plan.floor
     has_merger = any(infos[a]["merger"] for a in agents)  # a road without a blocker has no partners to script
-    scripted = {a for a in agents if not infos[a]["merger"]} if plan.scripted_partners and has_merger else set()
+    scripted = plan.scripted([a for a in agents if not infos[a]["merger"]]) if has_merger else set()
     rule = RulePolicy() if scripted else None
+    kept = {a for a in agents if a not in scripted or plan.store_scripted}  # whose transitions are stored
     m = len(agents) - 1
     per_decision = getattr(learner, "discount_unit", "option_duration") == "decision"
     spo = 1 if per_decision else env.unwrapped.option_cfg.duration_steps
@@ -70,7 +72,7 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
             others = [running[b] for b in agents if b != a]
             acc[a].begin(flat[a], actions[a], onehots(others, m),
                          {"all_obs": all_obs, "joint": joint, "logp": np.float32(logp.get(a, 0.0))})
-            if train and a not in scripted:
+            if train and a in kept:
                 learner.store_opponents(a, flat[a], np.array(others, np.int64))
         obs, rew, term, trunc, infos = env.step(actions)
         ended = not env.agents
@@ -85,14 +87,14 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
         for a in agents:
             if ended or infos[a]["needs_decision"]:
                 tr = acc[a].close(flat[a], terminated, after)
-                if train and a not in scripted:
+                if train and a in kept:
                     learner.store(a, tr)
         if train:
             if ended:
                 learner.end_episode()
             for k, v in learner.update().items():
                 losses.setdefault(k, []).append(v)
-    episode = next(iter(infos.values()))["episode"]
+    episode = {**next(iter(infos.values()))["episode"], "scripted": len(scripted)}
     return episode, {k: float(np.mean(v)) for k, v in losses.items()}
 
 

@@ -16,7 +16,8 @@ import numpy as np
 METRIC_FIELDS = ["stage", "episode", "reward", "collision", "success", "off_road", "mean_speed", "length", "time_s",
                  "worker_failed", "critic_loss", "actor_loss", "opp_loss", "opp_acc", "policy_entropy", "epsilon", "value_loss",
                  "bc_loss", "alpha", "mean_abs_deviation", "lane_change_success", "lane_change_fail",
-                 "explore_floor", "scripted_partners",  # the episode's plan (learn/run/curriculum.py)
+                 "explore_floor", "scripted_partners", "scripted",  # the episode's plan (learn/run/curriculum.py): the
+                 # probability that a partner is scripted, and how many were
                  # per role: the options chosen in the episode and the lane changes' outcomes (EpisodeStats)
                  *[f"{r}_{o}" for r in ("merger", "partner")
                    for o in ("keep_lane", "slow_down", "accelerate", "lane_change", "lc_success", "lc_fail")]]

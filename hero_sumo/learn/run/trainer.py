@@ -206,7 +206,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
                 episode, losses = run_episode(env, learner, episode_seed(cfg.seed, ep), explore=True, train=True, plan=plan)
             check_finite(losses, f"{cfg.algo} update (episode {ep})")
             log.row({"stage": "option", "episode": ep, **episode, **losses, "explore_floor": plan.floor,
-                     "scripted_partners": int(plan.scripted_partners), "time_s": time.perf_counter() - t0})
+                     "scripted_partners": plan.scripted_share, "time_s": time.perf_counter() - t0})
             recent = (recent + [episode])[-20:]
             if ep % cfg.val_every == 0 or ep == cfg.episodes:
                 validator.submit(ep, snapshot(learner))
