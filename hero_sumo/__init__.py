@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.3.3"
+__version__ = "0.3.4"
 
 _FACE = {
     "HeroParallelEnv": "hero_sumo.envs",
