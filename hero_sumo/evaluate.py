@@ -64,9 +64,8 @@ def main(argv=None) -> int:
     from hero_sumo.envs.render import check_video_path
     from hero_sumo.learn.checkpoints import CorruptCheckpoint, checkpoint_file, safe_load
     from hero_sumo.learn.run.config import EVAL_SEED0, load_run_config
-    from hero_sumo.learn.run.rollout import make_learner, option_env
     from hero_sumo.learn.run.threads import one_thread
-    from hero_sumo.learn.run.trainer import evaluate_run, run_skills, trained_agents
+    from hero_sumo.learn.run.trainer import evaluate_run, load_policy, run_skills, trained_agents
     from hero_sumo.learn.skills import load_skills
 
     one_thread()
@@ -87,8 +86,7 @@ def main(argv=None) -> int:
             Scenario.load(args.scenario)
         trained_agents(cfg, args.scenario)  # the training scenario, or the one evaluated on
         skills = load_skills(run_skills(run_dir, cfg) if not args.skills else cfg.skills_file)
-        ckpt = checkpoint_file(run_dir, args.checkpoint)
-        state = safe_load(ckpt)
+        safe_load(checkpoint_file(run_dir, args.checkpoint))  # found and readable, before anything runs
         result = (evaluate_run(run_dir, episodes=args.episodes, scenario=args.scenario, checkpoint=args.checkpoint,
                                cfg=cfg, skills_agent=skills) if args.episodes else None)
     except (ScenarioError, FileNotFoundError, CorruptCheckpoint, ValueError) as exc:
@@ -109,10 +107,7 @@ def main(argv=None) -> int:
     if args.video:
         from hero_sumo.envs.render import record_episode, write_video
 
-        env = option_env(args.scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0,
-                         names=trained_agents(cfg, args.scenario), render_mode="rgb_array")
-        learner = make_learner(cfg, env)
-        learner.load_state_dict(state["learner"])
+        env, learner, _, _ = load_policy(run_dir, cfg, skills, args.checkpoint, args.scenario, render_mode="rgb_array")
 
         inner = getattr(env, "back", {})  # the env's own ids, when its learners were renamed to the policy's
 

@@ -19,12 +19,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from hero_sumo.learn.checkpoints import checkpoint_file, safe_load  # noqa: E402
 from hero_sumo.learn.run.config import EVAL_SEED0, load_run_config  # noqa: E402
 from hero_sumo.learn.run.curriculum import EpisodePlan  # noqa: E402
-from hero_sumo.learn.run.rollout import make_learner, option_env, run_episode  # noqa: E402
+from hero_sumo.learn.run.rollout import run_episode  # noqa: E402
 from hero_sumo.learn.run.threads import one_thread  # noqa: E402
-from hero_sumo.learn.run.trainer import run_skills, trained_agents  # noqa: E402
+from hero_sumo.learn.run.trainer import load_policy, run_skills  # noqa: E402
 from hero_sumo.learn.skills import load_skills  # noqa: E402
 from hero_sumo.task.controllers import RulePolicy  # noqa: E402
 from hero_sumo.task.options import N_OPTIONS, Option  # noqa: E402
@@ -42,10 +41,7 @@ def main() -> int:
     one_thread()
     run_dir = Path(args.run_dir)
     cfg = load_run_config(run_dir)
-    env = option_env(cfg.scenario, load_skills(run_skills(run_dir, cfg)), cfg, seed=EVAL_SEED0, names=trained_agents(cfg))
-    learner = make_learner(cfg, env)
-    state = safe_load(checkpoint_file(run_dir, args.checkpoint))
-    learner.load_state_dict(state["learner"])
+    env, learner, _, state = load_policy(run_dir, cfg, load_skills(run_skills(run_dir, cfg)), args.checkpoint)
     seeds = range(EVAL_SEED0, EVAL_SEED0 + args.episodes)
     out = {"checkpoint": args.checkpoint, "checkpoint_episode": state.get("episode"), "episodes": args.episodes}
     try:

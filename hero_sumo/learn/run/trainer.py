@@ -312,18 +312,32 @@ def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = No
             "rule": rule_settings(), **metrics}
 
 
+def load_policy(run_dir, cfg: TrainConfig, skills_agent, checkpoint: str = "best", scenario: str | None = None,
+                **env_extra):
+    """A run's checkpoint in an option env on its scenario (or ``scenario``), the learners matched to
+    the agents it was trained as: (env, learner, checkpoint file, checkpoint state). The caller
+    closes the env."""
+    ckpt = checkpoint_file(run_dir, checkpoint)
+    state = safe_load(ckpt)
+    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0, names=trained_agents(cfg, scenario),
+                     **env_extra)
+    try:
+        learner = make_learner(cfg, env)
+        learner.load_state_dict(state["learner"])
+    except BaseException:
+        env.close()
+        raise
+    return env, learner, ckpt, state
+
+
 def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg: TrainConfig | None = None,
                  skills_agent=None, checkpoint: str = "best") -> dict:
     """Greedy evaluation of a run's best (else last) checkpoint on the fixed evaluation seeds."""
     run_dir = Path(run_dir)
     cfg = cfg or load_run_config(run_dir)
     skills_agent = skills_agent or load_skills(run_skills(run_dir, cfg))
-    ckpt = checkpoint_file(run_dir, checkpoint)
-    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0, names=trained_agents(cfg, scenario))
+    env, learner, ckpt, state = load_policy(run_dir, cfg, skills_agent, checkpoint, scenario)
     try:
-        learner = make_learner(cfg, env)
-        state = safe_load(ckpt)
-        learner.load_state_dict(state["learner"])
         metrics, _ = evaluate_policy(env, learner, range(EVAL_SEED0, EVAL_SEED0 + episodes))
     finally:
         env.close()
