@@ -113,6 +113,35 @@ def batched_mlp(n: int, sizes: list[int], activation=nn.ReLU) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+class SharedMLP(nn.Module):
+    """One MLP for every agent (parameter sharing, as pymarl's and EPyMARL's shared agents) behind
+    the interface of :func:`batched_mlp`: x (n, B, in) -> (n, B, out), every agent's rows through
+    the same weights, with agent i's one-hot id appended to its rows' input when ``agent_id``.
+
+    Its parameters are one member (leading dim 1), so :class:`MemberAdam`, the per-member clip and
+    :func:`polyak_update` treat it as one learner; :func:`member_state` gives agent i's network as a
+    plain MLP, the id folded into the first layer's bias."""
+
+    def __init__(self, n: int, sizes: list[int], agent_id: bool = True, activation=nn.ReLU):
+        super().__init__()
+        self.n, self.agent_id, self.in_dim = n, agent_id, sizes[0]
+        self.net = batched_mlp(1, [sizes[0] + (n if agent_id else 0), *sizes[1:]], activation)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        n, b = x.shape[:2]
+        if self.agent_id:
+            x = torch.cat([x, torch.eye(self.n, dtype=x.dtype)[:n, None, :].expand(n, b, self.n)], -1)
+        return self.net(x.reshape(1, n * b, x.shape[-1])).reshape(n, b, -1)
+
+    def member_state(self, i: int) -> dict[str, torch.Tensor]:
+        out = member_state(self.net, 0)
+        if self.agent_id:  # W [x, e_i] + b = W_x x + (b + W[:, in + i])
+            w = out["0.weight"]
+            out["0.bias"] = out["0.bias"] + w[:, self.in_dim + i]
+            out["0.weight"] = w[:, : self.in_dim].contiguous()
+        return out
+
+
 def clip_grad_norm_per_member_(params, max_norm: float) -> torch.Tensor:
     """``torch.nn.utils.clip_grad_norm_`` applied to each member (leading dim) of stacked
     parameters on its own: the member's gradients are scaled by min(1, max_norm / (norm + 1e-6))."""
@@ -183,7 +212,10 @@ class MemberAdam(torch.optim.Optimizer):
 
 
 def member_state(module: nn.Module, i: int) -> dict[str, torch.Tensor]:
-    """Member i of a batched module as the state dict of the matching plain one (nn.Linear layout)."""
+    """Member i of a batched module as the state dict of the matching plain one (nn.Linear layout);
+    of a :class:`SharedMLP`, agent i's network."""
+    if isinstance(module, SharedMLP):
+        return module.member_state(i)
     out = {}
     for name, value in module.state_dict().items():
         key = name.rsplit(".", 1)

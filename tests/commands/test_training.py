@@ -154,7 +154,7 @@ def _weights_moved(run_dir, algo):
                and v.is_floating_point())
 
 
-@pytest.mark.parametrize("algo", ["hero-noom-actor", "hero-noom-target", "hero-central", "idqn", "coma", "maddpg", "maac"])
+@pytest.mark.parametrize("algo", ["hero-noom-actor", "hero-noom-target", "hero-central", "hero-shared", "idqn", "coma", "maddpg", "maac"])
 def test_each_algorithm_trains_moves_its_weights_and_evaluates_on_its_smoke_preset(tiny_skills, tmp_path, algo):
     """The smoke preset is far too short to learn the task: this checks the whole path of every
     algorithm (updates with finite losses that move every network, checkpoints, the evaluation)."""

@@ -602,3 +602,48 @@ def test_the_central_critic_variant_sees_every_robots_view_and_the_actor_only_it
     assert ALGOS["hero-central"][2] == {"critic_obs": "all"}
     with pytest.raises(ValueError, match="critic_obs must be"):
         HeroConfig(critic_obs="joint")
+
+
+def test_the_shared_variant_is_one_hero_learner_on_every_robots_transitions():
+    """hero-shared: one actor, critic and opponent model for every robot. An update on the robots'
+    (n, B) batches is the paper's one-agent update on their B·n transitions pooled (without the id
+    input), the robots that do not learn yet leaving no trace; with the id, robot i's network is the
+    shared one on [s, e_i], which member_state gives as a plain MLP (the export's form)."""
+    from hero_sumo.learn.networks import SharedMLP, member_state, mlp
+
+    n, b, d = 3, 32, 6
+    rng = np.random.default_rng(2)
+    hero = Hero([f"x{i}" for i in range(n)], obs_dim=d, cfg=HeroConfig(shared=True, agent_id=False, grad_clip=0.05), seed=0)
+    assert all(p.shape[0] == 1 for p in hero.actor.parameters())  # one member: one network
+    t = _batch(n, b, d, n - 1, obs=rng.normal(size=(n, b, d)).astype(np.float32),
+               next_obs=rng.normal(size=(n, b, d)).astype(np.float32), ret=rng.normal(size=(n, b)).astype(np.float32),
+               done=(rng.random((n, b)) < 0.2).astype(np.float32), option=rng.integers(0, 4, (n, b)),
+               others=np.eye(4, dtype=np.float32)[rng.integers(0, 4, (n, b, n - 1))].reshape(n, b, -1))
+    o = {"obs": torch.as_tensor(rng.normal(size=(n, b, d)).astype(np.float32)),
+         "others_idx": torch.as_tensor(rng.integers(0, 4, (n, b, n - 1)))}
+    active = torch.tensor([True, False, True])  # robot 1 holds too few transitions: its rows must not count
+    ref = _OneAgentHero(hero, 0)
+    pooled = ({k: v[active].flatten(0, 1) for k, v in t.items()}, {k: v[active].flatten(0, 1) for k, v in o.items()})
+    for _ in range(3):
+        got = hero.learn(t, o, active=active)
+        want = ref.update(*pooled)
+        for key in ("opp_loss", "critic_loss", "actor_loss"):
+            assert got[key] == pytest.approx(want[key], rel=1e-4, abs=1e-5)
+    for net, r in ((hero.opp, ref.opp), (hero.actor, ref.actor), (hero.critic.net, ref.critic)):
+        for k, v in member_state(net, 2).items():
+            assert torch.allclose(v, r.state_dict()[k], atol=1e-4), k  # Adam at lr 0.01: summation order shows at 1e-5
+
+    shared = SharedMLP(n, [d, 8, 4], agent_id=True)
+    x = torch.randn(n, 5, d)
+    for i in range(n):
+        plain = mlp([d, 8, 4])
+        plain.load_state_dict(member_state(shared, i))
+        ids = torch.nn.functional.one_hot(torch.tensor(i), n).float().expand(5, n)
+        assert torch.allclose(shared(x)[i], shared.net(torch.cat([x[i], ids], -1)[None])[0], atol=1e-6)
+        assert torch.allclose(shared(x)[i], plain(x[i]), atol=1e-6)
+    assert not torch.allclose(shared(x[:1].expand(n, -1, -1))[0], shared(x[:1].expand(n, -1, -1))[1])  # the id matters
+    from hero_sumo.learn.algos import ALGOS
+
+    assert ALGOS["hero-shared"][2] == {"shared": True}
+    with pytest.raises(ValueError, match="per-robot critics"):
+        HeroConfig(shared=True, target="expectation")

@@ -53,6 +53,7 @@ from hero_sumo.learn.features import onehots
 from hero_sumo.learn.networks import (
     BatchedLinear,
     MemberAdam,
+    SharedMLP,
     batched_mlp,
     clip_grad_norm_per_member_,
     log_softmax,
@@ -97,6 +98,13 @@ class HeroConfig:
     # ("hero-central"): every robot's s_h (in agent order), as MADDPG's and MAAC's critics do, while the
     # actor and the opponent model stay on s_h^i (decentralised execution)
     critic_obs: str = "own"
+    # parameter sharing, a variant ("hero-shared", not the paper's): one actor, one critic and one
+    # opponent model for every robot (networks.SharedMLP), each robot's transitions training them,
+    # with the robot's one-hot id in their input when ``agent_id``; the loss is the mean over the
+    # robots that learn. With shuffled starts a robot is the merger in a fraction of its episodes:
+    # shared, every episode trains the merger's role
+    shared: bool = False
+    agent_id: bool = True
     lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
     imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
     # warm start: the actor loss keeps a cross-entropy term to the teacher's options, its weight
@@ -111,6 +119,8 @@ class HeroConfig:
             raise ValueError(f"target must be 'probabilities' (the paper's) or 'expectation', got {self.target!r}")
         if self.critic_obs not in ("own", "all"):
             raise ValueError(f"critic_obs must be 'own' (the paper's) or 'all' (every robot's s_h), got {self.critic_obs!r}")
+        if self.shared and self.target == "expectation":
+            raise ValueError("target='expectation' needs per-robot critics; use shared=False or the paper's target='probabilities'")
 
 
 def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:
@@ -135,10 +145,10 @@ def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor
 class HeroCritic(torch.nn.Module):
     """Q_i(s, o_i, o_-i) for all agents i at once: (n, B, obs), (n, B, others) -> (n, B, options)."""
 
-    def __init__(self, n: int, obs_dim: int, others_dim: int, hidden: int):
+    def __init__(self, n: int, obs_dim: int, others_dim: int, hidden: int, make=batched_mlp):
         super().__init__()
         self.obs_dim = obs_dim
-        self.net = batched_mlp(n, [obs_dim + others_dim, hidden, hidden, N_OPTIONS])
+        self.net = make(n, [obs_dim + others_dim, hidden, hidden, N_OPTIONS])  # expected/_hidden: batched_mlp only
 
     def forward(self, obs: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
         return self.net(torch.cat([obs, others], -1))
@@ -219,10 +229,11 @@ class Hero(Learner):
         n, m, h = len(agents), len(agents) - 1, cfg.hidden
         self.n, self.m = n, m
         od = m * N_OPTIONS
-        self.opp = batched_mlp(n, [obs_dim, h, h, od]) if m else None
-        self.actor = batched_mlp(n, [obs_dim + od, h, h, N_OPTIONS])
+        make = functools.partial(SharedMLP, agent_id=cfg.agent_id) if cfg.shared else batched_mlp
+        self.opp = make(n, [obs_dim, h, h, od]) if m else None
+        self.actor = make(n, [obs_dim + od, h, h, N_OPTIONS])
         self.central = cfg.critic_obs == "all"
-        self.critic = HeroCritic(n, obs_dim * n if self.central else obs_dim, od, h)
+        self.critic = HeroCritic(n, obs_dim * n if self.central else obs_dim, od, h, make)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = MemberAdam(self.actor.parameters(), lr=cfg.actor_lr)
         self.critic_opt = MemberAdam(self.critic.parameters(), lr=cfg.critic_lr)
@@ -296,9 +307,10 @@ class Hero(Learner):
             b = self.demos.sample(batch, self.rng)
             logp = torch.log(self.policy(b["obs"]) + 1e-8)  # (n, B, A)
             loss = F.nll_loss(logp.flatten(0, 1), b["option"].flatten(), reduction="none").reshape(self.n, -1).mean(1)
+            has = torch.from_numpy(self.demos.size > 0)
             self.imitation_opt.zero_grad(set_to_none=True)
-            loss.sum().backward()
-            self.imitation_opt.step(torch.from_numpy(self.demos.size > 0))
+            self.total(loss, has.float()).backward()
+            self.imitation_opt.step(self.members(has))
         return loss.mean().item()
 
     # -- learning --------------------------------------------------------------------------------------
@@ -353,9 +365,9 @@ class Hero(Learner):
             nll = -logp.gather(-1, seen[..., None]).squeeze(-1).mean((1, 2))  # (n,)
             entropy = -(logp.exp() * logp).sum(-1).mean((1, 2))
             self.opp_opt.zero_grad(set_to_none=True)
-            ((nll - cfg.opp_entropy * entropy) * opp_on).sum().backward()
+            self.total(nll - cfg.opp_entropy * entropy, opp_on).backward()
             clip_grad_norm_per_member_(self.opp.parameters(), cfg.grad_clip)
-            self.opp_opt.step(opp_active)
+            self.opp_opt.step(self.members(opp_active))
             acc = (logits.argmax(-1) == seen).float().mean((1, 2))
             out.update(opp_loss=nll[opp_active].mean().item(), opp_acc=acc[opp_active].mean().item())
         # critic: SMDP target with γ^k; the opponent model's probabilities for o_-i (or its exact expectation)
@@ -365,10 +377,10 @@ class Hero(Learner):
         q = q_all.gather(-1, t["option"].long()[..., None]).squeeze(-1)
         critic_loss = ((q - y) ** 2).mean(1)  # (n,)
         self.critic_opt.zero_grad(set_to_none=True)
-        (critic_loss * on).sum().backward()
+        self.total(critic_loss, on).backward()
         clip_grad_norm_per_member_(self.critic.parameters(), cfg.grad_clip)
-        self.critic_opt.step(active)
-        polyak_update(self.critic, self.critic_target, cfg.tau, active)
+        self.critic_opt.step(self.members(active))
+        polyak_update(self.critic, self.critic_target, cfg.tau, self.members(active))
         out.update(critic_loss=critic_loss[active].mean().item())
         if self.critic_only:  # a warm start's critic fitting: the actor stays the imitated one
             return out
@@ -385,11 +397,23 @@ class Hero(Learner):
             actor_loss = actor_loss + bc_w * bc * has_demos.float()
             out["bc_loss"] = bc[has_demos].mean().item()
         self.actor_opt.zero_grad(set_to_none=True)
-        (actor_loss * on).sum().backward()
+        self.total(actor_loss, on).backward()
         clip_grad_norm_per_member_(self.actor.parameters(), cfg.grad_clip)
-        self.actor_opt.step(active)
+        self.actor_opt.step(self.members(active))
         out.update(actor_loss=actor_loss[active].mean().item(), policy_entropy=entropy[active].mean().item())
         return out
+
+    def total(self, loss: torch.Tensor, on: torch.Tensor) -> torch.Tensor:
+        """What backward() takes of the per-robot losses (n,): their sum over the robots that learn
+        (each member's gradient is its own loss's), or, shared, their mean (one network's loss)."""
+        if self.cfg.shared:
+            return (loss * on).sum() / on.sum().clamp(min=1.0)
+        return (loss * on).sum()
+
+    def members(self, active: torch.Tensor) -> torch.Tensor:
+        """The networks' members that an update of the ``active`` robots moves: those robots', or
+        the one shared member when any of them learns."""
+        return active.any().reshape(1) if self.cfg.shared else active
 
     def bc_weight(self) -> float:
         """The weight of the cross-entropy to the teacher in the actor loss after a warm start."""
