@@ -158,9 +158,10 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     ckpt = checkpoint_file(run_dir, checkpoint)  # best.pt, else the policy.pt a committed run keeps
     cfg = load_run_config(run_dir)
     ecfg = env_config(**cfg.env)
-    if ecfg.observe_others or ecfg.observe_motion:
-        what = "observe_others (the others' options as input): a robot has no such sensor" if ecfg.observe_others else \
-            "observe_motion (the lidar of the previous decision as input): the exported controller keeps no such state"
+    if ecfg.observe_others or ecfg.observe_motion or ecfg.observe_role:
+        what = ("observe_others (the others' options as input): a robot has no such sensor" if ecfg.observe_others else
+                "observe_motion (the lidar of the previous decision as input): the exported controller keeps no such state"
+                if ecfg.observe_motion else "observe_role (the robot's role as input): the controller's inputs have no role")
         raise ValueError(f"{run_dir}: trained with {what}; export a run on the paper's s_h")
     scenario = load_scenario(cfg.scenario)
     agents = trained_agents(cfg)

@@ -40,6 +40,7 @@ class EnvConfig:
     lidar_cast: str = "bullet"  # "bullet": Bullet's rayTestBatch; "boxes": against the bodies' collision boxes in numpy (faster, see LidarConfig)
     observe_others: bool = False  # option level: add the others' last options to s_h (a variant; not the paper's)
     observe_motion: bool = False  # option level: add the lidar of the agent's previous decision (motion; a variant)
+    observe_role: bool = False  # option level: add the robot's role, one-hot (merger, partner), to s_h (a variant)
     sumo_backend: str = "auto"
     sumo_warnings: bool = False
     render_width: int = 960

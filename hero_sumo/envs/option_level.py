@@ -3,7 +3,8 @@ option ends (asynchronous termination).
 
 Action: Discrete(4) options, read only from agents whose ``infos[a]["needs_decision"]`` is True;
 observation: the paper's s_h, lidar, speed and lane one-hot (``observe_others=True`` adds the
-others' last options, ``observe_motion=True`` the lidar of the agent's previous decision: variants); reward: the team reward r_h summed over the elapsed control steps
+others' last options, ``observe_motion=True`` the lidar of the agent's previous decision, ``observe_role=True`` the
+robot's role, one-hot (merger, partner), which the task assigns at the start: variants); reward: the team reward r_h summed over the elapsed control steps
 (each step's in ``infos[a]["step_rewards"]``).
 """
 
@@ -30,6 +31,8 @@ class OptionLevelEnv(HeroParallelEnv):
             sp["others"] = spaces.Box(0.0, 1.0, ((len(self.possible_agents) - 1) * N_OPTIONS,), np.float32)
         if self.cfg.observe_motion:
             sp["lidar_prev"] = spaces.Box(0.0, 1.0, (self.cfg.lidar_rays,), np.float32)
+        if self.cfg.observe_role:
+            sp["role"] = spaces.Box(0.0, 1.0, (2,), np.float32)
         return spaces.Dict(sp)
 
     @functools.cache  # noqa: B019
@@ -91,6 +94,8 @@ class OptionLevelEnv(HeroParallelEnv):
             if self.cfg.observe_motion:  # the reading of the agent's previous decision (its first: this one)
                 obs[a]["lidar_prev"] = (lidar if cached is None else cached["lidar"] if a in scans
                                         else cached["lidar_prev"])
+            if self.cfg.observe_role:
+                obs[a]["role"] = np.array([1.0, 0.0] if self.role(a) == "merger" else [0.0, 1.0], np.float32)
             if self.cfg.observe_others:
                 others = [self._option_onehot(b) for b in self.possible_agents if b != a]
                 obs[a]["others"] = np.concatenate(others) if others else np.zeros(0, np.float32)

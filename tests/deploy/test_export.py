@@ -156,7 +156,7 @@ def cfg_agents(out):
     return json.loads((out / "controller.json").read_text())["learners"]
 
 
-def _fresh_run(tmp_path, algo, skills):
+def _fresh_run(tmp_path, algo, skills, **env):
     """A run directory holding a fresh (untrained) learner's checkpoint: what the export reads, at no
     training cost (its weights are random, so its greedy choices are not degenerate)."""
     import shutil
@@ -166,7 +166,7 @@ def _fresh_run(tmp_path, algo, skills):
     from hero_sumo.learn.run.config import config_to_json, make_config
     from hero_sumo.learn.run.rollout import make_learner
 
-    cfg = make_config(str(MERGE), "smoke", algo=algo, skills_file=str(skills), env={"camera_size": 32})
+    cfg = make_config(str(MERGE), "smoke", algo=algo, skills_file=str(skills), env={"camera_size": 32, **env})
     probe = parallel_env(MERGE, level="option", **cfg.env)
     learner = make_learner(cfg, probe)
     probe.close()
@@ -207,3 +207,15 @@ def test_every_algorithms_export_chooses_the_options_its_torch_policy_chooses(ti
         for a in agents:
             feed = {"lidar": o[a]["lidar"][None], "speed": np.clip(o[a]["speed"], -1, 1)[None], "lane": o[a]["lane"][None]}
             assert int(np.argmax(sessions[a].run(None, feed)[0][0])) == want[a], (algo, a)
+
+
+@pytest.mark.parametrize("variant", ["observe_others", "observe_motion", "observe_role"])
+def test_a_run_on_more_than_the_papers_s_h_is_refused_naming_the_input(tiny_skills, tmp_path, variant):
+    """The controller's inputs are lidar, speed and lane: a run trained on another input is refused
+    before anything is written, naming that input."""
+    from hero_sumo.deploy.export import export_run
+
+    run = _fresh_run(tmp_path, "hero", tiny_skills, **{variant: True})
+    with pytest.raises(ValueError, match=f"trained with {variant}"):
+        export_run(run, tmp_path / "onnx")
+    assert not (tmp_path / "onnx").exists()

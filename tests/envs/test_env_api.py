@@ -86,6 +86,29 @@ def test_motion_is_an_opt_in_variant_holding_the_reading_of_the_previous_decisio
     env.close()
 
 
+def test_the_role_is_an_opt_in_variant_naming_the_merger_behind_the_blocker():
+    """observe_role: (1, 0) for the merger, (0, 1) for a partner, the task's own assignment, in
+    every observation of the episode; with shuffled starts it follows the robot dealt the slot."""
+    from hero_sumo.learn.features import flatten_obs, obs_dim_of
+
+    mergers = set()
+    for seed in (1, 2, 3):
+        env = hero_sumo.parallel_env(MERGE, level="option", seed=seed, time_limit=3.0, observe_role=True, shuffle_starts=True)
+        obs, _ = env.reset(seed=seed)
+        merger = env.unwrapped.merger
+        mergers.add(merger)
+        while True:
+            assert all(env.observation_space(a).contains(obs[a]) for a in obs)
+            assert {a: obs[a]["role"].tolist() for a in obs} == {a: [1.0, 0.0] if a == merger else [0.0, 1.0] for a in obs}
+            if not env.agents:
+                break
+            obs, *_ = env.step({a: 0 for a in env.agents if env.unwrapped.needs_decision(a)})
+        x = flatten_obs(obs[merger], 36)
+        assert len(x) == obs_dim_of(env.observation_space(merger), 36) == 36 + 1 + 2 + 2 and x[-2:].tolist() == [1.0, 0.0]
+        env.close()
+    assert len(mergers) > 1  # shuffled: another robot is the merger in another episode
+
+
 def test_time_limit_truncates_and_does_not_terminate():
     env = hero_sumo.parallel_env(MERGE, level="option", seed=2, time_limit=3.0)
     env.reset(seed=2)
