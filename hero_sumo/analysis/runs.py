@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 METHODS = ["hero", "hero-noom", "hero-noom-actor", "hero-noom-target", "idqn", "coma", "maddpg", "maac", "mappo"]
-VARIANTS = ["hero-central", "hero-shared"]  # trained by name (--algos), not in a series by default
+VARIANTS = ["hero-central", "hero-shared", "hero-roles"]  # trained by name (--algos), not in a series by default
 ALGO_ORDER = [*METHODS, *VARIANTS, "rule"]
 
 

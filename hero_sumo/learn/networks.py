@@ -142,6 +142,29 @@ class SharedMLP(nn.Module):
         return out
 
 
+class RoleMLP(nn.Module):
+    """One MLP per role behind the interface of :func:`batched_mlp`: x (n, B, in) -> (n, B, out),
+    each row through the network of the role whose one-hot (merger, partner) its input carries at
+    ``role_at``. Member 0 is the merger's network, member 1 the partners'; a row's gradient reaches
+    only its role's member, so with the per-member clip and :class:`MemberAdam` the two are separate
+    learners, each trained on every robot's rows of its role."""
+
+    def __init__(self, n: int, sizes: list[int], role_at: int, activation=nn.ReLU):
+        super().__init__()
+        self.role_at = role_at
+        self.net = batched_mlp(2, sizes, activation)
+
+    def roles(self, x: torch.Tensor) -> torch.Tensor:
+        """The role one-hot of every row, (..., 2)."""
+        return x[..., self.role_at : self.role_at + 2]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        n, b = x.shape[:2]
+        y = self.net(x.reshape(1, n * b, x.shape[-1]).expand(2, -1, -1))  # (2, n*B, out): both roles on every row
+        pick = self.roles(x).reshape(n * b, 2).T[..., None]  # (2, n*B, 1)
+        return (pick * y).sum(0).reshape(n, b, -1)
+
+
 def clip_grad_norm_per_member_(params, max_norm: float) -> torch.Tensor:
     """``torch.nn.utils.clip_grad_norm_`` applied to each member (leading dim) of stacked
     parameters on its own: the member's gradients are scaled by min(1, max_norm / (norm + 1e-6))."""

@@ -143,10 +143,12 @@ def _weights_moved(run_dir, algo):
     from hero_sumo.learn.run.rollout import make_learner
 
     cfg = config_from_json(json.loads((run_dir / "config.json").read_text()))
-    probe = parallel_env(MERGE, level="option", camera_size=32)
+    probe = parallel_env(MERGE, level="option", **cfg.env)
     start = make_learner(cfg, probe).state_dict()["modules"]
     probe.close()
     last = safe_load(run_dir / "checkpoints" / "last.pt")["learner"]["modules"]
+    shapes = {(k, name): v.shape for k, m in start.items() for name, v in m.items() if isinstance(v, torch.Tensor)}
+    assert shapes == {(k, name): v.shape for k, m in last.items() for name, v in m.items() if isinstance(v, torch.Tensor)}
     moved = [k for k, m in start.items() if "opt" not in k for name, v in m.items() if isinstance(v, torch.Tensor)
              and v.is_floating_point() and not torch.equal(v, last[k][name])]
     assert moved, f"{algo}: no network changed during training"
@@ -154,13 +156,13 @@ def _weights_moved(run_dir, algo):
                and v.is_floating_point())
 
 
-@pytest.mark.parametrize("algo", ["hero-noom-actor", "hero-noom-target", "hero-central", "hero-shared", "idqn", "coma", "maddpg", "maac"])
+@pytest.mark.parametrize("algo", ["hero-noom-actor", "hero-noom-target", "hero-central", "hero-shared", "hero-roles", "idqn", "coma", "maddpg", "maac"])
 def test_each_algorithm_trains_moves_its_weights_and_evaluates_on_its_smoke_preset(tiny_skills, tmp_path, algo):
     """The smoke preset is far too short to learn the task: this checks the whole path of every
     algorithm (updates with finite losses that move every network, checkpoints, the evaluation)."""
     run_dir = tmp_path / algo
     out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo, "--skills", str(tiny_skills),
-                "--run-dir", str(run_dir), "--no-progress"])
+                "--run-dir", str(run_dir), "--no-progress", *(["--env", "observe_role=true"] if algo == "hero-roles" else [])])
     assert out.returncode == 0, out.stderr[-3000:]
     ev = json.loads((run_dir / "eval.json").read_text())
     assert ev["algo"] == algo and ev["episodes"] == 3

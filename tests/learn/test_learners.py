@@ -613,7 +613,7 @@ def test_the_shared_variant_is_one_hero_learner_on_every_robots_transitions():
 
     n, b, d = 3, 32, 6
     rng = np.random.default_rng(2)
-    hero = Hero([f"x{i}" for i in range(n)], obs_dim=d, cfg=HeroConfig(shared=True, agent_id=False, grad_clip=0.05), seed=0)
+    hero = Hero([f"x{i}" for i in range(n)], obs_dim=d, cfg=HeroConfig(share="robots", agent_id=False, grad_clip=0.05), seed=0)
     assert all(p.shape[0] == 1 for p in hero.actor.parameters())  # one member: one network
     t = _batch(n, b, d, n - 1, obs=rng.normal(size=(n, b, d)).astype(np.float32),
                next_obs=rng.normal(size=(n, b, d)).astype(np.float32), ret=rng.normal(size=(n, b)).astype(np.float32),
@@ -644,6 +644,48 @@ def test_the_shared_variant_is_one_hero_learner_on_every_robots_transitions():
     assert not torch.allclose(shared(x[:1].expand(n, -1, -1))[0], shared(x[:1].expand(n, -1, -1))[1])  # the id matters
     from hero_sumo.learn.algos import ALGOS
 
-    assert ALGOS["hero-shared"][2] == {"shared": True}
+    assert ALGOS["hero-shared"][2] == {"share": "robots"}
     with pytest.raises(ValueError, match="per-robot critics"):
-        HeroConfig(shared=True, target="expectation")
+        HeroConfig(share="robots", target="expectation")
+
+
+def test_the_role_variant_trains_one_network_per_role_on_every_robots_rows_of_that_role():
+    """hero-roles: member 0 the merger's networks, member 1 the partners'. A row goes through its
+    role's network (the role one-hot is s_h's last two entries), its gradient reaches only that
+    member, and an update in which no active robot holds a row of a role leaves that role's
+    networks as they were; it needs the env's observe_role."""
+    from hero_sumo.learn.algos import ALGOS
+    from hero_sumo.learn.networks import RoleMLP, batched_mlp
+
+    n, b, d = 3, 16, 6
+    net = RoleMLP(n, [d, 8, 4], role_at=d - 2)
+    x = torch.randn(n, b, d)
+    x[..., -2:] = torch.nn.functional.one_hot(torch.randint(0, 2, (n, b)), 2).float()
+    members = batched_mlp(2, [d, 8, 4])
+    members.load_state_dict(net.net.state_dict())
+    y = members(x.reshape(1, -1, d).expand(2, -1, -1)).reshape(2, n, b, 4)
+    merger = x[..., -2] > 0
+    assert torch.allclose(net(x), torch.where(merger[..., None], y[0], y[1]), atol=1e-6)
+
+    rng = np.random.default_rng(3)
+    hero = Hero([f"x{i}" for i in range(n)], obs_dim=d, cfg=HeroConfig(share="roles"), seed=0)
+    obs = rng.normal(size=(n, b, d)).astype(np.float32)
+    obs[..., -2:] = [0.0, 1.0]  # partners only: the merger's networks must not move
+    t = _batch(n, b, d, n - 1, obs=obs, next_obs=obs, ret=rng.normal(size=(n, b)).astype(np.float32),
+               option=rng.integers(0, 4, (n, b)))
+    o = {"obs": torch.as_tensor(obs), "others_idx": torch.as_tensor(rng.integers(0, 4, (n, b, n - 1)))}
+    before = {k: copy.deepcopy(m.state_dict()) for k, m in (("actor", hero.actor), ("critic", hero.critic), ("opp", hero.opp))}
+    for _ in range(2):
+        hero.learn(t, o)
+    for k, m in (("actor", hero.actor), ("critic", hero.critic), ("opp", hero.opp)):
+        for name, v in m.state_dict().items():
+            assert torch.equal(v[0], before[k][name][0]), (k, name)  # the merger's member: untouched
+            assert not torch.equal(v[1], before[k][name][1]), (k, name)  # the partners': trained
+    assert ALGOS["hero-roles"][2] == {"share": "roles"}
+    with pytest.raises(ValueError, match="critic_obs='own'"):
+        HeroConfig(share="roles", critic_obs="all")
+    from hero_sumo.learn.run.config import TrainConfig
+
+    with pytest.raises(ValueError, match="observe_role=true"):
+        TrainConfig(scenario="merge", algo="hero-roles")
+    assert TrainConfig(scenario="merge", algo="hero-roles", env={"observe_role": True}).algo == "hero-roles"

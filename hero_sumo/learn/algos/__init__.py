@@ -15,7 +15,8 @@ ALGOS = {"hero": (Hero, HeroConfig, {}), "hero-noom": (Hero, HeroConfig, {"oppon
          "hero-noom-actor": (Hero, HeroConfig, {"model_in_actor": False}),
          "hero-noom-target": (Hero, HeroConfig, {"model_in_target": False}),
          "hero-central": (Hero, HeroConfig, {"critic_obs": "all"}),  # a variant: the critic sees every robot's s_h
-         "hero-shared": (Hero, HeroConfig, {"shared": True}),  # a variant: one network of each kind for every robot
+         "hero-shared": (Hero, HeroConfig, {"share": "robots"}),  # a variant: one network of each kind for every robot
+         "hero-roles": (Hero, HeroConfig, {"share": "roles"}),  # a variant: one for the merger, one for the partners
          "idqn": (IDQN, IDQNConfig, {}), "coma": (COMA, COMAConfig, {}), "maddpg": (MADDPG, MADDPGConfig, {}),
          "maac": (MAAC, MAACConfig, {}), "mappo": (MAPPO, MAPPOConfig, {})}
 

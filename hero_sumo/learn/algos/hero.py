@@ -27,7 +27,13 @@ target) and ``model_in_target=False`` ("hero-noom-target": the actor sees the pr
 target takes the others' options as last observed). ``critic_obs="all"`` ("hero-central", a variant
 that is not the paper's) gives the critic every robot's s_h, as MADDPG's and MAAC's critics have it,
 while the actor and the opponent model stay on s_h^i: it asks whether the decentralised critic is
-what keeps HERO behind the centralised baselines.
+what keeps HERO behind the centralised baselines. Two variants share the networks, because with
+shuffled starts a robot is the merger in only a fraction of its episodes: ``share="robots"``
+("hero-shared") gives every robot the same three networks (``networks.SharedMLP``, the robot's
+one-hot id in their input), trained on every robot's transitions; ``share="roles"`` ("hero-roles",
+with the env's ``observe_role``) one set for the merger and one for the partners
+(``networks.RoleMLP``), each trained on every robot's transitions in that role — what the paper's
+per-vehicle networks are when each vehicle keeps its role.
 
 All agents' networks are evaluated as one (``networks.batched_mlp``: stacked weights, one batched
 matmul per layer), so an update is one forward and one backward pass for every agent; each
@@ -53,6 +59,7 @@ from hero_sumo.learn.features import onehots
 from hero_sumo.learn.networks import (
     BatchedLinear,
     MemberAdam,
+    RoleMLP,
     SharedMLP,
     batched_mlp,
     clip_grad_norm_per_member_,
@@ -98,12 +105,12 @@ class HeroConfig:
     # ("hero-central"): every robot's s_h (in agent order), as MADDPG's and MAAC's critics do, while the
     # actor and the opponent model stay on s_h^i (decentralised execution)
     critic_obs: str = "own"
-    # parameter sharing, a variant ("hero-shared", not the paper's): one actor, one critic and one
-    # opponent model for every robot (networks.SharedMLP), each robot's transitions training them,
-    # with the robot's one-hot id in their input when ``agent_id``; the loss is the mean over the
-    # robots that learn. With shuffled starts a robot is the merger in a fraction of its episodes:
-    # shared, every episode trains the merger's role
-    shared: bool = False
+    # who shares the networks: "none", the paper's, one actor, critic and opponent model per robot;
+    # "robots" ("hero-shared", a variant): one set for every robot (networks.SharedMLP), with the
+    # robot's one-hot id in their input when ``agent_id``; "roles" ("hero-roles", a variant; needs
+    # the env's observe_role): one set for the merger and one for the partners (networks.RoleMLP).
+    # Shared, the loss is the mean over the robots that learn
+    share: str = "none"
     agent_id: bool = True
     lidar_sectors: int = 36  # the 360 lidar rays min-pooled into this many sectors (0: all rays)
     imitation_lr: float = 3e-3  # warm start: cross-entropy fit of the actor to a teacher's options
@@ -119,8 +126,12 @@ class HeroConfig:
             raise ValueError(f"target must be 'probabilities' (the paper's) or 'expectation', got {self.target!r}")
         if self.critic_obs not in ("own", "all"):
             raise ValueError(f"critic_obs must be 'own' (the paper's) or 'all' (every robot's s_h), got {self.critic_obs!r}")
-        if self.shared and self.target == "expectation":
-            raise ValueError("target='expectation' needs per-robot critics; use shared=False or the paper's target='probabilities'")
+        if self.share not in ("none", "robots", "roles"):
+            raise ValueError(f"share must be 'none' (the paper's), 'robots' or 'roles', got {self.share!r}")
+        if self.share != "none" and self.target == "expectation":
+            raise ValueError("target='expectation' needs per-robot critics; use share='none' or the paper's target='probabilities'")
+        if self.share == "roles" and self.critic_obs != "own":
+            raise ValueError("share='roles' reads the role from the robot's own s_h: it needs critic_obs='own'")
 
 
 def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:
@@ -229,7 +240,8 @@ class Hero(Learner):
         n, m, h = len(agents), len(agents) - 1, cfg.hidden
         self.n, self.m = n, m
         od = m * N_OPTIONS
-        make = functools.partial(SharedMLP, agent_id=cfg.agent_id) if cfg.shared else batched_mlp
+        make = {"none": batched_mlp, "robots": functools.partial(SharedMLP, agent_id=cfg.agent_id),
+                "roles": functools.partial(RoleMLP, role_at=obs_dim - 2)}[cfg.share]  # the role: s_h's last two
         self.opp = make(n, [obs_dim, h, h, od]) if m else None
         self.actor = make(n, [obs_dim + od, h, h, N_OPTIONS])
         self.central = cfg.critic_obs == "all"
@@ -310,7 +322,7 @@ class Hero(Learner):
             has = torch.from_numpy(self.demos.size > 0)
             self.imitation_opt.zero_grad(set_to_none=True)
             self.total(loss, has.float()).backward()
-            self.imitation_opt.step(self.members(has))
+            self.imitation_opt.step(self.members(has, b["obs"]))
         return loss.mean().item()
 
     # -- learning --------------------------------------------------------------------------------------
@@ -367,7 +379,7 @@ class Hero(Learner):
             self.opp_opt.zero_grad(set_to_none=True)
             self.total(nll - cfg.opp_entropy * entropy, opp_on).backward()
             clip_grad_norm_per_member_(self.opp.parameters(), cfg.grad_clip)
-            self.opp_opt.step(self.members(opp_active))
+            self.opp_opt.step(self.members(opp_active, opp_batch["obs"]))
             acc = (logits.argmax(-1) == seen).float().mean((1, 2))
             out.update(opp_loss=nll[opp_active].mean().item(), opp_acc=acc[opp_active].mean().item())
         # critic: SMDP target with γ^k; the opponent model's probabilities for o_-i (or its exact expectation)
@@ -379,8 +391,8 @@ class Hero(Learner):
         self.critic_opt.zero_grad(set_to_none=True)
         self.total(critic_loss, on).backward()
         clip_grad_norm_per_member_(self.critic.parameters(), cfg.grad_clip)
-        self.critic_opt.step(self.members(active))
-        polyak_update(self.critic, self.critic_target, cfg.tau, self.members(active))
+        self.critic_opt.step(self.members(active, t["obs"]))
+        polyak_update(self.critic, self.critic_target, cfg.tau, self.members(active, t["obs"]))
         out.update(critic_loss=critic_loss[active].mean().item())
         if self.critic_only:  # a warm start's critic fitting: the actor stays the imitated one
             return out
@@ -399,21 +411,26 @@ class Hero(Learner):
         self.actor_opt.zero_grad(set_to_none=True)
         self.total(actor_loss, on).backward()
         clip_grad_norm_per_member_(self.actor.parameters(), cfg.grad_clip)
-        self.actor_opt.step(self.members(active))
+        self.actor_opt.step(self.members(active, t["obs"]))
         out.update(actor_loss=actor_loss[active].mean().item(), policy_entropy=entropy[active].mean().item())
         return out
 
     def total(self, loss: torch.Tensor, on: torch.Tensor) -> torch.Tensor:
         """What backward() takes of the per-robot losses (n,): their sum over the robots that learn
         (each member's gradient is its own loss's), or, shared, their mean (one network's loss)."""
-        if self.cfg.shared:
+        if self.cfg.share != "none":
             return (loss * on).sum() / on.sum().clamp(min=1.0)
         return (loss * on).sum()
 
-    def members(self, active: torch.Tensor) -> torch.Tensor:
-        """The networks' members that an update of the ``active`` robots moves: those robots', or
-        the one shared member when any of them learns."""
-        return active.any().reshape(1) if self.cfg.shared else active
+    def members(self, active: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """The networks' members that an update of the ``active`` robots on rows ``obs`` (n, B, d)
+        moves: those robots'; shared by the robots, the one member when any of them learns; by
+        role, each role's that has a row among the active robots'."""
+        if self.cfg.share == "robots":
+            return active.any().reshape(1)
+        if self.cfg.share == "roles":
+            return (obs[active][..., -2:] > 0).flatten(0, -2).any(0)  # the role one-hot, s_h's last two
+        return active
 
     def bc_weight(self) -> float:
         """The weight of the cross-entropy to the teacher in the actor loss after a warm start."""

@@ -80,6 +80,8 @@ class TrainConfig:
         if self.learn_from_scripted and not ALGOS[self.algo][0].off_policy:
             raise ValueError(f"learn_from_scripted needs an off-policy learner: {self.algo} learns from its own "
                              "episodes only (drop --learn-from-scripted)")
+        if getattr(learner_config(self), "share", "none") == "roles" and self.env.get("observe_role") is not True:
+            raise ValueError(f"{self.algo} reads each robot's role from its s_h: add --env observe_role=true")
         self.explore_floor = list(check_floor(self.explore_floor))
         for name, n, room in (("val_episodes", self.val_episodes, SELECT_SEED0 - VAL_SEED0),
                               ("select_episodes", self.select_episodes, EVAL_SEED0 - SELECT_SEED0)):
