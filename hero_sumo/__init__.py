@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.3.4"
+__version__ = "0.3.5"
 
 _FACE = {
     "HeroParallelEnv": "hero_sumo.envs",
