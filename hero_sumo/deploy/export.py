@@ -26,6 +26,10 @@ from hero_sumo.learn.networks import member_state, mlp
 from hero_sumo.task.options import BOUNDS, N_OPTIONS, OPTION_NAMES, OptionConfig
 
 FORMAT = 1
+# the env's inputs beyond the paper's s_h, which the controller cannot give: option -> why
+_NOT_S_H = {"observe_others": ("the others' options as input", "a robot has no such sensor"),
+            "observe_motion": ("the lidar of the previous decision as input", "the exported controller keeps no such state"),
+            "observe_role": ("the robot's role as input", "the controller's inputs have no role")}
 RGB_TO_GRAY = (4899.0, 9617.0, 1868.0)  # OpenCV's fixed-point RGB2GRAY: (R 4899 + G 9617 + B 1868 + 8192) >> 14
 
 
@@ -158,11 +162,9 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     ckpt = checkpoint_file(run_dir, checkpoint)  # best.pt, else the policy.pt a committed run keeps
     cfg = load_run_config(run_dir)
     ecfg = env_config(**cfg.env)
-    if ecfg.observe_others or ecfg.observe_motion or ecfg.observe_role:
-        what = ("observe_others (the others' options as input): a robot has no such sensor" if ecfg.observe_others else
-                "observe_motion (the lidar of the previous decision as input): the exported controller keeps no such state"
-                if ecfg.observe_motion else "observe_role (the robot's role as input): the controller's inputs have no role")
-        raise ValueError(f"{run_dir}: trained with {what}; export a run on the paper's s_h")
+    for name, (what, why) in _NOT_S_H.items():
+        if getattr(ecfg, name):
+            raise ValueError(f"{run_dir}: trained with {name} ({what}): {why}; export a run on the paper's s_h")
     scenario = load_scenario(cfg.scenario)
     agents = trained_agents(cfg)
     n_lanes = max(len(v) for v in scenario.geometry.edges.values() if not v[0].internal)

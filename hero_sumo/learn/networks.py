@@ -130,7 +130,7 @@ class SharedMLP(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         n, b = x.shape[:2]
         if self.agent_id:
-            x = torch.cat([x, torch.eye(self.n, dtype=x.dtype)[:n, None, :].expand(n, b, self.n)], -1)
+            x = torch.cat([x, torch.eye(self.n, dtype=x.dtype)[:, None, :].expand(n, b, self.n)], -1)
         return self.net(x.reshape(1, n * b, x.shape[-1])).reshape(n, b, -1)
 
     def member_state(self, i: int) -> dict[str, torch.Tensor]:

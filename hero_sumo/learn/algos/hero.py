@@ -429,7 +429,7 @@ class Hero(Learner):
         if self.cfg.share == "robots":
             return active.any().reshape(1)
         if self.cfg.share == "roles":
-            return (obs[active][..., -2:] > 0).flatten(0, -2).any(0)  # the role one-hot, s_h's last two
+            return (self.actor.roles(obs[active]) > 0).flatten(0, -2).any(0)
         return active
 
     def bc_weight(self) -> float:
