@@ -54,6 +54,8 @@ class BulletWorld:
         self._radius: dict[int, float] = {}  # body -> bounding radius in the ground plane
         self._proxy_pose: dict[int, tuple[float, float, float]] = {}  # where each proxy was last put: x, y, yaw
         self._proxy_box: dict[int, tuple[float, float, float, float]] = {}  # its centre's height and half extents (constant)
+        self._frames: tuple = ()  # the bodies' frames as of the last snapshot (see visual_snapshot)
+        self._unread: set[int] = set()  # the bodies moved since
         # the collision boxes the lidar casts against: body -> (centre offsets (k, 3) and rotations
         # (k, 3, 3) in the base's frame, half extents (k, 3)); and the parts of the robots that are
         # not boxes, as heights above the ground (low, high) and whether their body's boxes cover them in plan
@@ -67,7 +69,7 @@ class BulletWorld:
         plane = c.createCollisionShape(pybullet.GEOM_PLANE)
         self._grass_rgba = (*(v / 255 for v in GRASS), 1.0)
         grass = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[GRASS_HALF, GRASS_HALF, 0.0005], rgbaColor=self._grass_rgba)
-        self.ground = c.createMultiBody(0, plane, grass, basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1])
+        self.ground = c.createMultiBody(0, plane, grass, basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1], useMaximalCoordinates=True)
         c.changeDynamics(self.ground, -1, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0)
         # one textured quad covering the net: cheap for TinyRenderer whatever the net's size
         w, h = self.road.size_m
@@ -82,7 +84,7 @@ class BulletWorld:
         png = os.path.join(self._tmp.name, "road.png")
         cv2.imwrite(png, cv2.cvtColor(self.road.image, cv2.COLOR_RGB2BGR))
         vis = c.createVisualShape(pybullet.GEOM_MESH, fileName=obj, meshScale=[1, 1, 1])
-        self.road_body = c.createMultiBody(0, -1, vis, basePosition=[0, 0, ROAD_Z])
+        self.road_body = c.createMultiBody(0, -1, vis, basePosition=[0, 0, ROAD_Z], useMaximalCoordinates=True)
         c.changeVisualShape(self.road_body, -1, textureUniqueId=c.loadTexture(png), rgbaColor=[1, 1, 1, 1])
 
     # -- robots ----------------------------------------------------------------------------
@@ -174,7 +176,10 @@ class BulletWorld:
                 c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[*color, 1]),
             )
         col, vis = self._proxy_shapes[key]
-        body = c.createMultiBody(0, col, vis, basePosition=[0, 0, h / 2 + 0.001])
+        # a static rigid body, not a fixed-base multibody: Bullet's multibody world runs every
+        # multibody through its dynamics each substep, fixed or not (200 parked proxies cost 8x
+        # the physics of 3 robots); a static rigid body costs it only its bounding box
+        body = c.createMultiBody(0, col, vis, basePosition=[0, 0, h / 2 + 0.001], useMaximalCoordinates=True)
         self.proxies[vid] = body
         self._proxy_box[body] = (h / 2 + 0.001, length / 2, width / 2, h / 2)
         self._read_visuals(body)
@@ -186,10 +191,16 @@ class BulletWorld:
         pybullet.resetBasePositionAndOrientation(body, [x, y, self._proxy_box[body][0]], [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)],
                                                  physicsClientId=self._cid)
         self._proxy_pose[body] = (x, y, yaw)
+        self._unread.add(body)
 
     def proxy_xy(self, vid: str) -> tuple[float, float]:
         """Where Bullet has SUMO vehicle ``vid``'s proxy (x, y)."""
         return self._proxy_pose[self.proxies[vid]][:2]
+
+    def proxy_xys(self, vids: list[str]) -> np.ndarray:
+        """(len(vids), 2): :meth:`proxy_xy` of each."""
+        pose, body = self._proxy_pose, self.proxies
+        return np.array([pose[body[v]][:2] for v in vids], float).reshape(-1, 2)
 
     def remove_proxy(self, vid: str) -> None:
         body = self.proxies.pop(vid, None)
@@ -232,42 +243,55 @@ class BulletWorld:
             v = list(table.values())
             columns = tuple(np.concatenate([t[i] for t in v]) if v else np.zeros((0, *shape)) for i, shape in
                             ((2, ()), (3, (3,)), (4, (3,)), (5, (3, 3)), (6, (4,))))
-            frame_of, n = [], 0  # each part's link frame, as an index into the frames read below
-            for links, link_of, *_ in v:
+            frame_of, n, first = [], 0, {}  # each part's link frame, as an index into the frames read below
+            for b, (links, link_of, *_) in table.items():
                 index = {-1: n, **{ln: n + 1 + k for k, ln in enumerate(links)}}
                 frame_of.extend(index[ln] for ln in link_of)
+                first[b] = n
                 n += 1 + len(links)
             body = np.array([b for b, t in table.items() for _ in t[1]], int)
             self._layout = (body, columns, frame_of)
+            # every body's frames (its base, then its links), kept between snapshots: a proxy's are
+            # read again only after it was moved, the robots' every time
+            self._frames = (np.zeros((n, 3)), np.zeros((n, 3, 3)), first)
+            self._unread = set(table)
         body, (kind, dims, lpos, lrot, rgba), frame_of = self._layout
-        frames_p, frames_r = [], []
+        frames_p, frames_r, first = self._frames
         cid = self._cid
-        for b, (links, *_) in table.items():
+        robots = [r.body for r in self.robots.values()]
+        for b in (*robots, *(self._unread - set(robots))):
+            if b not in first:
+                continue
+            links, i = table[b][0], first[b]
             p, q = pybullet.getBasePositionAndOrientation(b, physicsClientId=cid)
-            frames_p.append(p)
-            frames_r.append(pybullet.getMatrixFromQuaternion(q))
+            frames_p[i], frames_r[i] = p, np.reshape(pybullet.getMatrixFromQuaternion(q), (3, 3))
             if links:
-                for st in pybullet.getLinkStates(b, links, physicsClientId=cid):
-                    frames_p.append(st[4])
-                    frames_r.append(pybullet.getMatrixFromQuaternion(st[5]))
-        if not frames_p:
+                for k, st in enumerate(pybullet.getLinkStates(b, links, physicsClientId=cid), start=i + 1):
+                    frames_p[k], frames_r[k] = st[4], np.reshape(pybullet.getMatrixFromQuaternion(st[5]), (3, 3))
+        self._unread = set()
+        if not len(frames_p):
             return SceneParts(self._layout_id, body, kind, lrot, lpos, dims, rgba)
-        fr = np.array(frames_r).reshape(-1, 3, 3)[frame_of]
-        fp = np.array(frames_p)[frame_of]
+        fr = frames_r[frame_of]
+        fp = frames_p[frame_of]
         return SceneParts(self._layout_id, body, kind, fr @ lrot, fp + (fr @ lpos[:, :, None])[..., 0], dims, rgba)
 
     def obstacle_circles(self) -> np.ndarray:
         """(M, 3) circles (x, y, radius) enclosing each robot and SUMO car in the ground plane."""
-        return np.array([c[:3] for c in self._circles()], float).reshape(-1, 3)
+        return self._circles()[0]
 
-    def _circles(self) -> list[tuple[float, float, float, int]]:
-        out = []
-        for robot in self.robots.values():
-            (x, y, _), _ = pybullet.getBasePositionAndOrientation(robot.body, physicsClientId=self._cid)
-            out.append((x, y, self._radius[robot.body], robot.body))
-        for body in self.proxies.values():
-            out.append((*self._proxy_pose[body][:2], self._radius[body], body))
-        return out
+    def _circles(self) -> tuple[np.ndarray, np.ndarray]:
+        """The circles of :meth:`obstacle_circles`, the robots' first (in ``robots``' order), and
+        their bodies (M,)."""
+        robots, proxies = list(self.robots.values()), list(self.proxies.values())
+        n = len(robots)
+        circles = np.empty((n + len(proxies), 3))
+        for i, r in enumerate(robots):
+            circles[i, :2] = pybullet.getBasePositionAndOrientation(r.body, physicsClientId=self._cid)[0][:2]
+        if proxies:  # _proxy_pose is kept in the proxies' order
+            circles[n:, :2] = np.array(list(self._proxy_pose.values()))[:, :2]
+        bodies = np.array([r.body for r in robots] + proxies, int)
+        circles[:, 2] = [self._radius[b] for b in bodies.tolist()]
+        return circles, bodies
 
     # -- time ------------------------------------------------------------------------------
     def step(self, dt: float) -> int:
@@ -293,15 +317,14 @@ class BulletWorld:
         return n
 
     def _pairs_that_can_meet(self, dt: float, slack: float = 0.05) -> list[tuple[str, int, int]]:
-        """(robot name, its body, other body) for every robot and robot/proxy that may touch in dt."""
-        circles = self._circles()
-        travel = 2 * MAX_SPEED * dt + slack
-        out = []
-        for name, (x, y, r, body) in zip(self.robots, circles, strict=False):
-            for ox, oy, orad, other in circles:
-                if other != body and math.hypot(ox - x, oy - y) <= r + orad + travel:
-                    out.append((name, body, other))
-        return out
+        """(robot name, its body, other body) for every robot and robot/proxy that may touch in dt,
+        robot by robot, the others in :meth:`_circles`' order."""
+        circles, bodies = self._circles()
+        n = len(self.robots)
+        gap = np.hypot(circles[None, :, 0] - circles[:n, None, 0], circles[None, :, 1] - circles[:n, None, 1])
+        near = (gap <= circles[:n, None, 2] + circles[None, :, 2] + (2 * MAX_SPEED * dt + slack)) & (bodies[None, :] != bodies[:n, None])
+        names = list(self.robots)
+        return [(names[i], int(bodies[i]), int(bodies[j])) for i, j in zip(*np.nonzero(near), strict=True)]
 
     # -- ground truth collisions ------------------------------------------------------------
     def contacts(self) -> dict[str, list[str]]:

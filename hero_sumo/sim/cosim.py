@@ -216,7 +216,7 @@ class CoSim:
         if self.proxy_reach is None or len(points) <= self.MOVE_ALL_BELOW:
             return np.ones(len(points), bool)
         robots = np.array([self.world.robots[v].pose()[:2] for v in self.ids]).reshape(-1, 1, 2)
-        stale = np.array([self.world.proxy_xy(v) for v in vids]).reshape(1, -1, 2)
+        stale = self.world.proxy_xys(vids).reshape(1, -1, 2)
         true = np.asarray(points, float).reshape(1, -1, 2)
         reach2 = self.proxy_reach**2
         return ((((true - robots) ** 2).sum(-1) <= reach2) | (((stale - robots) ** 2).sum(-1) <= reach2)).any(0)
@@ -232,15 +232,16 @@ class CoSim:
             if vid not in world.proxies and vid in state.traffic:
                 world.spawn_proxy(vid, info.length, info.width, info.height, info.color)
                 fresh.add(vid)  # placed where SUMO has it, near a robot or not
-        traffic, poses = {}, []
-        for vid, (fx, fy, angle, speed, lane) in state.traffic.items():
-            info = self._traffic_info[vid]
-            bx, by, yaw = self.frame.sumo_to_bullet(fx, fy, angle, info.length)
-            poses.append((vid, bx, by, yaw))
-            x, y = self.frame.to_net(bx, by)
-            traffic[vid] = VehicleState(x, y, yaw, speed, lane, info.length, info.width, info.type_id, info.color)
-        near = self._near_robots([(bx, by) for _, bx, by, _ in poses], [p[0] for p in poses])
-        for (vid, bx, by, yaw), move in zip(poses, near, strict=True):
+        info_of, ox, oy = self._traffic_info, self.frame.origin_x, self.frame.origin_y
+        rows = state.traffic
+        poses = self.frame.sumo_to_bullet_many((fx, fy, angle, info_of[vid].length) for vid, (fx, fy, angle, _, _) in rows.items())
+        traffic = {}
+        for (vid, (_, _, _, speed, lane)), (bx, by, yaw) in zip(rows.items(), poses, strict=True):
+            info = info_of[vid]
+            traffic[vid] = VehicleState(bx + ox, by + oy, yaw, speed, lane, info.length, info.width, info.type_id, info.color)
+        vids = list(rows)
+        near = self._near_robots([p[:2] for p in poses], vids)
+        for vid, (bx, by, yaw), move in zip(vids, poses, near, strict=True):
             if move or vid in fresh:
                 world.move_proxy(vid, bx, by, yaw)
         self.traffic = traffic

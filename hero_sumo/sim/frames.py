@@ -36,6 +36,18 @@ class Frame:
         cy = front_y - 0.5 * length * math.sin(yaw) - self.origin_y
         return cx, cy, yaw
 
+    def sumo_to_bullet_many(self, rows) -> list[tuple[float, float, float]]:
+        """:meth:`sumo_to_bullet` of many (front_x, front_y, angle_deg, length) rows: the same
+        arithmetic, bit for bit, without three calls a vehicle."""
+        ox, oy = self.origin_x, self.origin_y
+        cos, sin, atan2, radians = math.cos, math.sin, math.atan2, math.radians
+        out = []
+        for fx, fy, angle, length in rows:
+            a = radians(90.0 - angle)
+            yaw = atan2(sin(a), cos(a))
+            out.append((fx - 0.5 * length * cos(yaw) - ox, fy - 0.5 * length * sin(yaw) - oy, yaw))
+        return out
+
     def bullet_to_sumo(self, cx: float, cy: float, yaw: float, length: float) -> tuple[float, float, float]:
         """Bullet centre + yaw -> SUMO front bumper (x, y) and angle."""
         fx = cx + 0.5 * length * math.cos(yaw) + self.origin_x

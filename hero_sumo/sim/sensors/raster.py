@@ -174,7 +174,7 @@ def _padded(blocks: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     pts = np.zeros((len(lens), int(lens.max()), 2))
     t = 0
     for b in blocks:
-        if b.shape[1]:
+        if len(b) and b.shape[1]:  # a block with no polygon may be wider than every polygon there is
             pts[t : t + len(b), : b.shape[1]], pts[t : t + len(b), b.shape[1]:] = b, b[:, -1:]
         t += len(b)
     return pts, lens
@@ -269,6 +269,7 @@ class RasterCamera:
         self._grass_index = texture.shape[0] * texture.shape[1]  # lookup table: texels, grass, background
         self._palette = np.concatenate([texture.reshape(-1, 3), np.array([grass, (255, 255, 255)], np.uint8)])
         self._layout: _Layout | None = None
+        self._layout_id: tuple | None = None  # what the layout was made for: the snapshot's layout and the parts in sight
 
     def _bases(self, p: np.ndarray) -> np.ndarray:
         """(n, 4, 3): eye, right, up and forward of each camera, from the robots' (x, y, yaw) (n, 3)."""
@@ -308,10 +309,33 @@ class RasterCamera:
             index[~inside & ((np.abs(x) > g.grass_half) | (np.abs(y) > g.grass_half))] = self._grass_index + 1
         images[:, self._rows] = self._palette[index]
         if parts is not None and len(parts):
-            if self._layout is None or self._layout_id != parts.layout:
-                self._layout, self._layout_id = _Layout(parts), parts.layout
-            self._draw_bodies(images, _Scene(parts, self._layout), self._bases(p), own)
+            parts, key = self._in_sight(parts, p)
+            if len(parts):
+                if self._layout is None or self._layout_id != key:
+                    self._layout, self._layout_id = _Layout(parts), key
+                self._draw_bodies(images, _Scene(parts, self._layout), self._bases(p), own)
         return images
+
+    def _in_sight(self, parts: SceneParts, p: np.ndarray) -> tuple[SceneParts, tuple]:
+        """The parts some camera may see, in their order, and a key of that choice. The test is
+        :meth:`_draw_bodies`' own (the part's centre in front of the lens, before the far plane and
+        within the view, by its reach), with a reach at least twice each part's there, so no part
+        the camera draws is left out (tests/sim/test_cosim_scale.py), and a road's traffic out of
+        sight costs no geometry."""
+        c = self.config
+        reach = 2 * np.linalg.norm(parts.dims, axis=1)  # >= the layout's reach of a box, cylinder or sphere
+        bases = self._bases(p)
+        eye, axes = bases[:, 0], bases[:, 1:].transpose(0, 2, 1)
+        cam = parts.position[None] @ axes - eye[:, None, :] @ axes  # (k, parts, 3): right, up, depth
+        x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
+        zr = z + reach
+        keep = ((zr > c.near) & (z - reach <= c.far) & (np.abs(x) - reach <= zr * self._view_x)
+                & (np.abs(y) - reach <= zr * self._view_y)).any(0)
+        if keep.all():
+            return parts, (parts.layout, None)
+        sub = SceneParts(parts.layout, parts.body[keep], parts.kind[keep], parts.rotation[keep], parts.position[keep],
+                         parts.dims[keep], parts.rgba[keep])
+        return sub, (parts.layout, keep.tobytes())
 
     # -- bodies ---------------------------------------------------------------------------------------
     def _project(self, cam: np.ndarray) -> np.ndarray:
