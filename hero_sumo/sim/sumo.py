@@ -59,7 +59,6 @@ class _LocalSumo:
         import libsumo
 
         self._ls = libsumo
-        self._SUBSCRIBED = (libsumo.VAR_POSITION, libsumo.VAR_ANGLE, libsumo.VAR_SPEED, libsumo.VAR_LANE_ID)
         self.scenario = scenario
         self.warnings = warnings
         self.learner_ids = scenario.learner_ids
@@ -104,7 +103,6 @@ class _LocalSumo:
             ls.vehicle.setLaneChangeMode(vid, 0)
         self._traffic_ids = []
         departed = {v: self._info(v) for v in ls.vehicle.getIDList() if v not in self._learner_set}
-        self._subscribe([*self.learner_ids, *departed])  # a reloaded state drops them: every vehicle again
         return self._state(departed, [])
 
     def step(self, moves: dict[str, tuple[float, float, float, float]]) -> SumoState:
@@ -117,7 +115,6 @@ class _LocalSumo:
             ls.simulationStep()
             departed = {v: self._info(v) for v in ls.simulation.getDepartedIDList() if v not in self._learner_set}
             arrived = [v for v in ls.simulation.getArrivedIDList() if v not in self._learner_set]
-            self._subscribe(departed)
         except ls.TraCIException as exc:
             raise SumoError(f"SUMO step failed at t={self._time():.2f}s: {exc}") from None
         return self._state(departed, arrived)
@@ -153,36 +150,19 @@ class _LocalSumo:
             r, g, b, _ = self._ls.vehicletype.getColor(type_id)
         return VehicleInfo(v.getLength(vid), v.getWidth(vid), v.getHeight(vid), (r / 255, g / 255, b / 255), type_id)
 
-    def _subscribe(self, vids) -> None:
-        """SUMO reports what :meth:`_state` reads of these vehicles after every step, in one call
-        for all of them (one call per value and vehicle costs twice as much with 200 cars)."""
-        ls = self._ls
-        for vid in vids:
-            ls.vehicle.subscribe(vid, self._SUBSCRIBED)
-
-    def _read(self, vid: str) -> dict:
-        """A subscription's report of one vehicle, asked for one value at a time."""
-        v = self._ls.vehicle
-        pos, angle, speed, lane = self._SUBSCRIBED
-        return {pos: v.getPosition(vid), angle: v.getAngle(vid), speed: v.getSpeed(vid), lane: v.getLaneID(vid)}
-
     def _state(self, departed: dict[str, VehicleInfo], arrived: list[str]) -> SumoState:
-        ls = self._ls
+        v = self._ls.vehicle
         if departed or arrived:
             gone = set(arrived)
             self._traffic_ids = [t for t in self._traffic_ids if t not in gone] + [d for d in departed if d not in gone]
-        report = ls.vehicle.getAllSubscriptionResults()
-        pos, angle, speed, lane = self._SUBSCRIBED
         traffic = {}
         for vid in self._traffic_ids:
-            r = report.get(vid) or self._read(vid)
-            x, y = r[pos]
-            traffic[vid] = (x, y, r[angle], r[speed], r[lane])
+            x, y = v.getPosition(vid)
+            traffic[vid] = (x, y, v.getAngle(vid), v.getSpeed(vid), v.getLaneID(vid))
         learners = {}
         for vid in self.learner_ids:
-            r = report.get(vid) or self._read(vid)
-            x, y = r[pos]
-            learners[vid] = (x, y, r[angle], r[lane])
+            x, y = v.getPosition(vid)
+            learners[vid] = (x, y, v.getAngle(vid), v.getLaneID(vid))
         collisions = [(c.collider, c.victim, c.type) for c in self._ls.simulation.getCollisions()]
         return SumoState(self._ls.simulation.getTime(), traffic, learners, departed, arrived, collisions)
 

@@ -113,8 +113,8 @@ def _pairs_one_by_one(world, dt: float, slack: float = 0.05) -> list[tuple[str, 
 
 
 def test_what_is_kept_between_steps_is_what_reading_everything_again_gives(tmp_path, monkeypatch):
-    """The frames a snapshot keeps for parked proxies, SUMO's subscriptions, the pairs that can
-    touch and the parts out of the cameras' sight: each equals what computing it afresh gives."""
+    """The frames a snapshot keeps for parked proxies, the pairs that can touch and the parts out
+    of the cameras' sight: each equals what computing it afresh gives."""
     from hero_sumo.sim.sensors import RasterCamera
 
     cfg = straight_road(tmp_path, robots=3, vehicles=120)
@@ -124,7 +124,7 @@ def test_what_is_kept_between_steps_is_what_reading_everything_again_gives(tmp_p
         for reset in (lambda: env.reset(seed=2), env.reset):  # a fresh load, then SUMO's saved state
             reset()
             cs = env.unwrapped.cosim
-            world, sumo = cs.world, cs.sumo._impl
+            world = cs.world
             every_part = RasterCamera(world.ground_view, cs.raster.config)
             monkeypatch.setattr(every_part, "_in_sight", lambda parts, p: (parts, (parts.layout, None)))
             for _ in range(8):
@@ -137,9 +137,6 @@ def test_what_is_kept_between_steps_is_what_reading_everything_again_gives(tmp_p
                 fresh = world.visual_snapshot()
                 for field in ("body", "kind", "rotation", "position", "dims", "rgba"):
                     np.testing.assert_array_equal(getattr(kept, field), getattr(fresh, field))
-                v = sumo._ls.vehicle
-                assert cs.sumo_state.traffic == {vid: (*v.getPosition(vid), v.getAngle(vid), v.getSpeed(vid), v.getLaneID(vid))
-                                                 for vid in sumo._traffic_ids}
                 assert len(cs.sumo_state.traffic) >= 100
                 for dt, slack in ((0.2, 0.05), (0.0, world.contact_margin)):
                     assert world._pairs_that_can_meet(dt, slack) == _pairs_one_by_one(world, dt, slack)
