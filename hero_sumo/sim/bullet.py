@@ -193,12 +193,8 @@ class BulletWorld:
         self._proxy_pose[body] = (x, y, yaw)
         self._unread.add(body)
 
-    def proxy_xy(self, vid: str) -> tuple[float, float]:
-        """Where Bullet has SUMO vehicle ``vid``'s proxy (x, y)."""
-        return self._proxy_pose[self.proxies[vid]][:2]
-
     def proxy_xys(self, vids: list[str]) -> np.ndarray:
-        """(len(vids), 2): :meth:`proxy_xy` of each."""
+        """(len(vids), 2): where Bullet has each SUMO vehicle's proxy (x, y)."""
         pose, body = self._proxy_pose, self.proxies
         return np.array([pose[body[v]][:2] for v in vids], float).reshape(-1, 2)
 

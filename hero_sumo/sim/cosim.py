@@ -232,13 +232,13 @@ class CoSim:
             if vid not in world.proxies and vid in state.traffic:
                 world.spawn_proxy(vid, info.length, info.width, info.height, info.color)
                 fresh.add(vid)  # placed where SUMO has it, near a robot or not
-        info_of, ox, oy = self._traffic_info, self.frame.origin_x, self.frame.origin_y
+        info_of, to_net = self._traffic_info, self.frame.to_net
         rows = state.traffic
         poses = self.frame.sumo_to_bullet_many((fx, fy, angle, info_of[vid].length) for vid, (fx, fy, angle, _, _) in rows.items())
         traffic = {}
         for (vid, (_, _, _, speed, lane)), (bx, by, yaw) in zip(rows.items(), poses, strict=True):
             info = info_of[vid]
-            traffic[vid] = VehicleState(bx + ox, by + oy, yaw, speed, lane, info.length, info.width, info.type_id, info.color)
+            traffic[vid] = VehicleState(*to_net(bx, by), yaw, speed, lane, info.length, info.width, info.type_id, info.color)
         vids = list(rows)
         near = self._near_robots([p[:2] for p in poses], vids)
         for vid, (bx, by, yaw), move in zip(vids, poses, near, strict=True):

@@ -31,14 +31,11 @@ class Frame:
 
     def sumo_to_bullet(self, front_x: float, front_y: float, angle_deg: float, length: float) -> tuple[float, float, float]:
         """SUMO front bumper + angle -> Bullet centre (x, y) and yaw."""
-        yaw = sumo_angle_to_yaw(angle_deg)
-        cx = front_x - 0.5 * length * math.cos(yaw) - self.origin_x
-        cy = front_y - 0.5 * length * math.sin(yaw) - self.origin_y
-        return cx, cy, yaw
+        return self.sumo_to_bullet_many([(front_x, front_y, angle_deg, length)])[0]
 
     def sumo_to_bullet_many(self, rows) -> list[tuple[float, float, float]]:
-        """:meth:`sumo_to_bullet` of many (front_x, front_y, angle_deg, length) rows: the same
-        arithmetic, bit for bit, without three calls a vehicle."""
+        """:meth:`sumo_to_bullet` of many (front_x, front_y, angle_deg, length) rows, in one loop
+        (yaw as :func:`sumo_angle_to_yaw` has it, bit for bit)."""
         ox, oy = self.origin_x, self.origin_y
         cos, sin, atan2, radians = math.cos, math.sin, math.atan2, math.radians
         out = []

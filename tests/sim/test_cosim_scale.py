@@ -142,7 +142,7 @@ def test_what_is_kept_between_steps_is_what_reading_everything_again_gives(tmp_p
                     assert world._pairs_that_can_meet(dt, slack) == _pairs_one_by_one(world, dt, slack)
                 poses = np.array([cs._camera_pose(a) for a in cs.ids])
                 own = [world.robots[a].body for a in cs.ids]
-                shares.append(len(cs.raster._in_sight(kept, poses)[0]) / len(kept))
+                shares.append(len(cs.raster._in_sight(kept, cs.raster._bases(poses))[0]) / len(kept))
                 np.testing.assert_array_equal(cs.raster.render_many(poses, kept, own), every_part.render_many(poses, kept, own))
         assert steps >= 10 and max(shares) < 0.7  # most of the road's cars were out of every camera's sight
     finally:
@@ -174,7 +174,7 @@ def test_the_camera_leaves_out_only_parts_it_could_not_draw(monkeypatch):
                              np.array([[0.9, 0.2, 0.1, 1.0]]))
             image = every_part.render_many(pose, box)
             np.testing.assert_array_equal(culling.render_many(pose, box), image)
-            left_out += not len(culling._in_sight(box, pose)[0])
+            left_out += not len(culling._in_sight(box, culling._bases(pose))[0])
             if (image != empty).any():
                 shown.append(r)
         assert max(shown) > 0.75 * config.far and left_out > 100

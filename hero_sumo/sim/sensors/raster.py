@@ -309,28 +309,33 @@ class RasterCamera:
             index[~inside & ((np.abs(x) > g.grass_half) | (np.abs(y) > g.grass_half))] = self._grass_index + 1
         images[:, self._rows] = self._palette[index]
         if parts is not None and len(parts):
-            parts, key = self._in_sight(parts, p)
+            bases = self._bases(p)
+            parts, key = self._in_sight(parts, bases)
             if len(parts):
                 if self._layout is None or self._layout_id != key:
                     self._layout, self._layout_id = _Layout(parts), key
-                self._draw_bodies(images, _Scene(parts, self._layout), self._bases(p), own)
+                self._draw_bodies(images, _Scene(parts, self._layout), bases, own)
         return images
 
-    def _in_sight(self, parts: SceneParts, p: np.ndarray) -> tuple[SceneParts, tuple]:
+    def _in_view(self, centre: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """(k, parts): whether a part whose centre is at ``centre`` (k, parts, 3) in camera
+        coordinates (right, up, depth) may show within ``reach`` of it: in front of the lens,
+        before the far plane and within the view."""
+        c = self.config
+        x, y, z = centre[..., 0], centre[..., 1], centre[..., 2]
+        zr = z + reach
+        return ((zr > c.near) & (z - reach <= c.far) & (np.abs(x) - reach <= zr * self._view_x)
+                & (np.abs(y) - reach <= zr * self._view_y))
+
+    def _in_sight(self, parts: SceneParts, bases: np.ndarray) -> tuple[SceneParts, tuple]:
         """The parts some camera may see, in their order, and a key of that choice. The test is
         :meth:`_draw_bodies`' own (the part's centre in front of the lens, before the far plane and
         within the view, by its reach), with a reach at least twice each part's there, so no part
         the camera draws is left out (tests/sim/test_cosim_scale.py), and a road's traffic out of
         sight costs no geometry."""
-        c = self.config
         reach = 2 * np.linalg.norm(parts.dims, axis=1)  # >= the layout's reach of a box, cylinder or sphere
-        bases = self._bases(p)
         eye, axes = bases[:, 0], bases[:, 1:].transpose(0, 2, 1)
-        cam = parts.position[None] @ axes - eye[:, None, :] @ axes  # (k, parts, 3): right, up, depth
-        x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
-        zr = z + reach
-        keep = ((zr > c.near) & (z - reach <= c.far) & (np.abs(x) - reach <= zr * self._view_x)
-                & (np.abs(y) - reach <= zr * self._view_y)).any(0)
+        keep = self._in_view(parts.position[None] @ axes - eye[:, None, :] @ axes, reach).any(0)
         if keep.all():
             return parts, (parts.layout, None)
         sub = SceneParts(parts.layout, parts.body[keep], parts.kind[keep], parts.rotation[keep], parts.position[keep],
@@ -361,11 +366,8 @@ class RasterCamera:
         eye, axes = bases[:, 0], bases[:, 1:].transpose(0, 2, 1)  # world offset @ axes -> (right, up, depth)
         cam = scene.points[None] @ axes - (eye[:, None, :] @ axes)  # (k, points, 3)
         n, nb = lay.n_points, lay.n_boxes
-        centre, reach = cam[:, n:], lay.reach  # (k, parts, 3)
-        x, y, z = centre[..., 0], centre[..., 1], centre[..., 2]
-        zr = z + reach
-        seen = ((zr > c.near) & (z - reach <= c.far) & (np.abs(x) - reach <= zr * self._view_x)
-                & (np.abs(y) - reach <= zr * self._view_y))
+        z = cam[:, n:, 2]  # the parts' centres' depth
+        seen = self._in_view(cam[:, n:], lay.reach)
         if own is not None:
             seen &= lay.body[None, :] != np.asarray(own)[:, None]
         if not seen.any():
