@@ -246,7 +246,7 @@ class BulletWorld:
                 first[b] = n
                 n += 1 + len(links)
             body = np.array([b for b, t in table.items() for _ in t[1]], int)
-            self._layout = (body, columns, frame_of)
+            self._layout = (body, columns, np.array(frame_of, int))
             # every body's frames (its base, then its links), kept between snapshots: a proxy's are
             # read again only after it was moved, the robots' every time
             self._frames = (np.zeros((n, 3)), np.zeros((n, 3, 3)), first)
@@ -255,15 +255,20 @@ class BulletWorld:
         frames_p, frames_r, first = self._frames
         cid = self._cid
         robots = [r.body for r in self.robots.values()]
+        rows, ps, rs = [], [], []  # the frames read now, written into the kept ones at once
+        matrix = pybullet.getMatrixFromQuaternion
         for b in (*robots, *(self._unread - set(robots))):
             if b not in first:
                 continue
             links, i = table[b][0], first[b]
             p, q = pybullet.getBasePositionAndOrientation(b, physicsClientId=cid)
-            frames_p[i], frames_r[i] = p, np.reshape(pybullet.getMatrixFromQuaternion(q), (3, 3))
+            rows.append(i), ps.append(p), rs.append(matrix(q))
             if links:
                 for k, st in enumerate(pybullet.getLinkStates(b, links, physicsClientId=cid), start=i + 1):
-                    frames_p[k], frames_r[k] = st[4], np.reshape(pybullet.getMatrixFromQuaternion(st[5]), (3, 3))
+                    rows.append(k), ps.append(st[4]), rs.append(matrix(st[5]))
+        if rows:
+            frames_p[rows] = ps
+            frames_r[rows] = np.reshape(rs, (-1, 3, 3))
         self._unread = set()
         if not len(frames_p):
             return SceneParts(self._layout_id, body, kind, lrot, lpos, dims, rgba)
@@ -275,18 +280,19 @@ class BulletWorld:
         """(M, 3) circles (x, y, radius) enclosing each robot and SUMO car in the ground plane."""
         return self._circles()[0]
 
-    def _circles(self) -> tuple[np.ndarray, np.ndarray]:
+    def _circles(self) -> tuple[np.ndarray, list[int]]:
         """The circles of :meth:`obstacle_circles`, the robots' first (in ``robots``' order), and
-        their bodies (M,)."""
-        robots, proxies = list(self.robots.values()), list(self.proxies.values())
-        n = len(robots)
-        circles = np.empty((n + len(proxies), 3))
-        for i, r in enumerate(robots):
-            circles[i, :2] = pybullet.getBasePositionAndOrientation(r.body, physicsClientId=self._cid)[0][:2]
-        if proxies:  # _proxy_pose is kept in the proxies' order
-            circles[n:, :2] = np.array(list(self._proxy_pose.values()))[:, :2]
-        bodies = np.array([r.body for r in robots] + proxies, int)
-        circles[:, 2] = [self._radius[b] for b in bodies.tolist()]
+        their bodies."""
+        cid, get = self._cid, pybullet.getBasePositionAndOrientation
+        bodies = [r.body for r in self.robots.values()]
+        xy = [get(b, physicsClientId=cid)[0][:2] for b in bodies]
+        if self.proxies:  # _proxy_pose is kept in the proxies' order
+            bodies += self.proxies.values()
+            xy += [p[:2] for p in self._proxy_pose.values()]
+        radius = self._radius
+        circles = np.empty((len(bodies), 3))
+        circles[:, :2] = xy
+        circles[:, 2] = [radius[b] for b in bodies]
         return circles, bodies
 
     # -- time ------------------------------------------------------------------------------
@@ -317,10 +323,13 @@ class BulletWorld:
         robot by robot, the others in :meth:`_circles`' order."""
         circles, bodies = self._circles()
         n = len(self.robots)
-        gap = np.hypot(circles[None, :, 0] - circles[:n, None, 0], circles[None, :, 1] - circles[:n, None, 1])
-        near = (gap <= circles[:n, None, 2] + circles[None, :, 2] + (2 * MAX_SPEED * dt + slack)) & (bodies[None, :] != bodies[:n, None])
-        names = list(self.robots)
-        return [(names[i], int(bodies[i]), int(bodies[j])) for i, j in zip(*np.nonzero(near), strict=True)]
+        d = circles[None, :, :2] - circles[:n, None, :2]  # (robots, bodies, 2)
+        r = circles[:, 2]
+        near = np.hypot(d[..., 0], d[..., 1]) <= r[:n, None] + r + (2 * MAX_SPEED * dt + slack)
+        near[np.arange(n), np.arange(n)] = False  # a robot and itself (the robots come first)
+        names, b = list(self.robots), bodies
+        i, j = np.nonzero(near)
+        return [(names[i], b[i], b[j]) for i, j in zip(i.tolist(), j.tolist(), strict=True)]
 
     # -- ground truth collisions ------------------------------------------------------------
     def contacts(self) -> dict[str, list[str]]:

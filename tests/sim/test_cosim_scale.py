@@ -106,7 +106,7 @@ def _pairs_one_by_one(world, dt: float, slack: float = 0.05) -> list[tuple[str, 
     out = []
     for i, (name, robot) in enumerate(world.robots.items()):
         x, y, r = circles[i]
-        for (ox, oy, orad), other in zip(circles, bodies.tolist(), strict=True):
+        for (ox, oy, orad), other in zip(circles, bodies, strict=True):
             if other != robot.body and math.hypot(ox - x, oy - y) <= r + orad + (2 * MAX_SPEED * dt + slack):
                 out.append((name, robot.body, other))
     return out
@@ -155,7 +155,7 @@ def test_the_camera_leaves_out_only_parts_it_could_not_draw(monkeypatch):
     out, gives the same image, and the boxes the camera shows reach past half the far plane."""
     from hero_sumo.sim.bullet import BulletWorld
     from hero_sumo.sim.scenario import Scenario
-    from hero_sumo.sim.sensors import CameraConfig, RasterCamera, SceneParts
+    from hero_sumo.sim.sensors import CameraConfig, RasterCamera, SceneParts, raster
     from tests.support import MERGE
 
     world = BulletWorld(Scenario.load(MERGE).geometry)
@@ -163,6 +163,7 @@ def test_the_camera_leaves_out_only_parts_it_could_not_draw(monkeypatch):
         config = CameraConfig()
         culling, every_part = RasterCamera(world.ground_view, config), RasterCamera(world.ground_view, config)
         monkeypatch.setattr(every_part, "_in_sight", lambda parts, p: (parts, (parts.layout, None)))
+        monkeypatch.setattr(raster, "CULL_FROM_PARTS", 1)  # cull the scene of one box too
         pose = np.array([[0.0, 0.0, 0.4]])
         empty = every_part.render_many(pose, None)
         shown, left_out = [], 0

@@ -97,6 +97,12 @@ def _hull_points(kind: int, dims) -> np.ndarray:
     return np.concatenate([[[0, 0, r], [0, 0, -r]], np.stack([r * np.cos(a), r * np.sin(a), np.zeros(8)], 1)])
 
 
+# The scenes whose parts are culled before any geometry (RasterCamera._in_sight): in a scene of a
+# few robots (5 parts each) the draw's own test is cheaper than a separate pass and a layout made
+# again whenever a part comes into or leaves the view (3 robots: the images 8% slower with it).
+CULL_FROM_PARTS = 40
+
+
 class _Layout:
     """What stays the same while the bodies do: which parts are boxes and which are hulls, their
     local geometry, colours and reach; the order points are laid out in."""
@@ -310,7 +316,7 @@ class RasterCamera:
         images[:, self._rows] = self._palette[index]
         if parts is not None and len(parts):
             bases = self._bases(p)
-            parts, key = self._in_sight(parts, bases)
+            parts, key = self._in_sight(parts, bases) if len(parts) >= CULL_FROM_PARTS else (parts, (parts.layout, None))
             if len(parts):
                 if self._layout is None or self._layout_id != key:
                     self._layout, self._layout_id = _Layout(parts), key
