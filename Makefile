@@ -5,6 +5,8 @@ BIN := $(VENV)/bin
 SUMO_BIN = $(shell $(BIN)/python -c "import sumo, os; print(os.path.join(sumo.SUMO_HOME, 'bin'))")
 SCENARIO ?= scenarios/merge.sumocfg
 TRAIN_ARGS ?=
+# test processes (pytest-xdist); the tests that start a local Ray share one of them (xdist_group)
+TEST_WORKERS ?= 2
 
 .PHONY: venv train test test-fast bench networks lint clean
 
@@ -20,11 +22,11 @@ train: venv
 	$(BIN)/python -m hero_sumo.train $(SCENARIO) $(TRAIN_ARGS)
 
 test: venv
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 # the edit-test loop: everything but the long end-to-end runs (about eight minutes on 2 cores)
 test-fast: venv
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m "not slow"
 
 bench: venv
 	$(BIN)/python -m hero_sumo.bench $(SCENARIO)

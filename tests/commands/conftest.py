@@ -14,3 +14,12 @@ def smoke_run(tmp_path_factory):
                           "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     return run_dir
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(items):
+    """With pytest -n (``make test``), the tests that read the smoke run share one process, which
+    makes the run once, instead of every process making its own."""
+    for item in items:
+        if "smoke_run" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("smoke_run"))

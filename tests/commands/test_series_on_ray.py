@@ -11,7 +11,7 @@ import pytest
 from tests.support import ROOT
 
 pytest.importorskip("ray")
-pytestmark = pytest.mark.slow  # two smoke series of one run: `make test-fast` leaves them out
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]  # two smoke series of one run: `make test-fast` leaves them out
 
 
 def _strip(d, drop=("stage2_s", "runs")):

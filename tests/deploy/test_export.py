@@ -14,6 +14,7 @@ from tests.support import MERGE, ROOT
 pytest.importorskip("onnxruntime", reason="the [export] extra is not installed (pip install '.[export]')")
 
 EVAL = 100_000  # the evaluation seeds
+pytestmark = pytest.mark.xdist_group("export")  # with pytest -n, one process builds the module's export
 
 
 @pytest.fixture(scope="module")

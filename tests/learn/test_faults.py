@@ -83,6 +83,7 @@ def test_a_long_validation_sends_a_word_per_episode_and_is_not_taken_for_a_hang(
         val.close()
 
 
+@pytest.mark.xdist_group("ray")
 def test_ray_actors_that_always_fail_stop_the_run_and_close_shuts_ray_down(tiny_skills, monkeypatch):
     ray = pytest.importorskip("ray")
     from hero_sumo.learn.run import workers

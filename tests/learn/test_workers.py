@@ -91,6 +91,7 @@ def test_one_seed_and_one_number_of_workers_give_one_run(tiny_skills, tmp_path):
     assert runs[0] == runs[1]
 
 
+@pytest.mark.xdist_group("ray")
 def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
     pytest.importorskip("ray", reason="the optional [ray] extra is not installed (pip install '.[ray]')")
     from hero_sumo.learn.run.workers import RayCollector
@@ -121,6 +122,7 @@ def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")
 def test_train_cli_with_ray_local_plays_the_episodes_the_processes_play(tiny_skills, tmp_path):
     pytest.importorskip("ray", reason="the optional [ray] extra is not installed (pip install '.[ray]')")
     runs = []
