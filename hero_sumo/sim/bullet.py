@@ -262,10 +262,14 @@ class BulletWorld:
                 continue
             links, i = table[b][0], first[b]
             p, q = pybullet.getBasePositionAndOrientation(b, physicsClientId=cid)
-            rows.append(i), ps.append(p), rs.append(matrix(q))
+            rows.append(i)
+            ps.append(p)
+            rs.append(matrix(q))
             if links:
                 for k, st in enumerate(pybullet.getLinkStates(b, links, physicsClientId=cid), start=i + 1):
-                    rows.append(k), ps.append(st[4]), rs.append(matrix(st[5]))
+                    rows.append(k)
+                    ps.append(st[4])
+                    rs.append(matrix(st[5]))
         if rows:
             frames_p[rows] = ps
             frames_r[rows] = np.reshape(rs, (-1, 3, 3))
@@ -327,9 +331,9 @@ class BulletWorld:
         r = circles[:, 2]
         near = np.hypot(d[..., 0], d[..., 1]) <= r[:n, None] + r + (2 * MAX_SPEED * dt + slack)
         near[np.arange(n), np.arange(n)] = False  # a robot and itself (the robots come first)
-        names, b = list(self.robots), bodies
-        i, j = np.nonzero(near)
-        return [(names[i], b[i], b[j]) for i, j in zip(i.tolist(), j.tolist(), strict=True)]
+        names = list(self.robots)
+        robot, other = np.nonzero(near)
+        return [(names[i], bodies[i], bodies[j]) for i, j in zip(robot.tolist(), other.tolist(), strict=True)]
 
     # -- ground truth collisions ------------------------------------------------------------
     def contacts(self) -> dict[str, list[str]]:
