@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 SUMO_BIN = $(shell $(BIN)/python -c "import sumo, os; print(os.path.join(sumo.SUMO_HOME, 'bin'))")
 SCENARIO ?= scenarios/merge.sumocfg
 TRAIN_ARGS ?=
-# test processes (pytest-xdist); the tests that start a local Ray share one of them (xdist_group)
+# test processes (pytest-xdist; pyproject.toml says which tests share one)
 TEST_WORKERS ?= 2
 
 .PHONY: venv train test test-fast bench networks lint clean

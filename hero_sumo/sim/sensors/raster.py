@@ -316,7 +316,7 @@ class RasterCamera:
         images[:, self._rows] = self._palette[index]
         if parts is not None and len(parts):
             bases = self._bases(p)
-            parts, key = self._in_sight(parts, bases) if len(parts) >= CULL_FROM_PARTS else (parts, (parts.layout, None))
+            parts, key = self._in_sight(parts, bases)
             if len(parts):
                 if self._layout is None or self._layout_id != key:
                     self._layout, self._layout_id = _Layout(parts), key
@@ -338,7 +338,9 @@ class RasterCamera:
         :meth:`_draw_bodies`' own (the part's centre in front of the lens, before the far plane and
         within the view, by its reach), with a reach at least twice each part's there, so no part
         the camera draws is left out (tests/sim/test_cosim_scale.py), and a road's traffic out of
-        sight costs no geometry."""
+        sight costs no geometry. Scenes of fewer than ``CULL_FROM_PARTS`` parts are kept whole."""
+        if len(parts) < CULL_FROM_PARTS:
+            return parts, (parts.layout, None)
         reach = 2 * np.linalg.norm(parts.dims, axis=1)  # >= the layout's reach of a box, cylinder or sphere
         eye, axes = bases[:, 0], bases[:, 1:].transpose(0, 2, 1)
         keep = self._in_view(parts.position[None] @ axes - eye[:, None, :] @ axes, reach).any(0)
