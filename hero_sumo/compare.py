@@ -1,7 +1,7 @@
 """python -m hero_sumo.compare RUN_DIR [RUN_DIR ...] [--out DIR] [--readme README.md]
 python -m hero_sumo.compare --train SCENARIO --seeds 10 --out results/merge [--algos ...] [--parallel 2]
 python -m hero_sumo.compare --tune SCENARIO --out results/merge [--algos ...]
-python -m hero_sumo.compare --across results/merge results/merge_traffic ... [--readme README.md]
+python -m hero_sumo.compare --across results/merge results/merge_traffic ... [--readme README.md [--block NAME]]
 
 The paper's comparison, with the statistics of Agarwal et al. (2021, ``rliable``): per method and
 metric the interquartile mean (IQM) and the mean, each with a stratified-bootstrap 95% interval
@@ -14,7 +14,9 @@ and curves.png. ``--train`` trains the sets of skills (stage-2 seed s uses skill
 --skill-sets), then every (method, seed) run with the values ``--tune`` chose (tuning.json),
 skipping runs already complete in --out, so it can be stopped and restarted. ``--tune`` runs the
 same small grid for every method on tuning seeds that are never reported (see ``TUNING``).
-``--across`` puts the summaries of several comparisons (one per scenario) into one table."""
+``--across`` puts the summaries of several comparisons (one per scenario) into one table; a column
+``NAME=DIR,DIR...`` gathers the methods of several comparisons of one scenario (a method in more
+than one is taken from the first that has it, the rule policy's row too)."""
 
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ import sys
 from pathlib import Path
 
 from hero_sumo._cli import HelpFormatter
-from hero_sumo.analysis.report import ACROSS_BEGIN, ACROSS_END, replace_block, update_readme
+from hero_sumo.analysis.report import across_markers, replace_block, update_readme
 from hero_sumo.analysis.runs import METHODS, load_summaries
 from hero_sumo.analysis.summary import write
 from hero_sumo.analysis.tables import across_table, table
@@ -57,9 +59,12 @@ def main(argv=None) -> int:
     p.add_argument("--eval-on", action="append", default=[], metavar="SCENARIO",
                    help="also evaluate every run (and the rule policy) on this scenario, e.g. a held-out road (repeatable)")
     p.add_argument("--readme", type=Path, help="also write the table into this markdown file, between its results-table markers")
-    p.add_argument("--across", nargs="+", type=Path, metavar="DIR",
-                   help="one table of several comparisons' summary.json (e.g. one per scenario); with --readme, "
-                        "between its scenarios-table markers")
+    p.add_argument("--across", nargs="+", metavar="DIR|NAME=DIR,DIR",
+                   help="one table of several comparisons' summary.json, a column each (e.g. one per scenario), or a "
+                        "column NAME of several comparisons' methods; with --readme, between the markers of --block")
+    p.add_argument("--block", default="scenarios", metavar="NAME",
+                   help="with --across --readme: the table between '<!-- NAME table: written by ... -->' and "
+                        "'<!-- end of NAME table -->'")
     args = p.parse_args(argv)
     from hero_sumo.experiments.series import on_ray
 
@@ -79,7 +84,7 @@ def _run(args) -> int:
         try:
             text = across_table(load_summaries(args.across))
             if args.readme:
-                replace_block(args.readme, ACROSS_BEGIN, ACROSS_END, text, "the scenarios table")
+                replace_block(args.readme, *across_markers(args.block), text, f"the {args.block} table")
         except (OSError, ValueError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -10,8 +10,15 @@ from hero_sumo.analysis.tables import table
 
 README_BEGIN = "<!-- results table: written by python -m hero_sumo.compare --readme; do not edit by hand -->"
 README_END = "<!-- end of results table -->"
-ACROSS_BEGIN = "<!-- scenarios table: written by python -m hero_sumo.compare --across --readme; do not edit by hand -->"
-ACROSS_END = "<!-- end of scenarios table -->"
+
+
+def across_markers(block: str = "scenarios") -> tuple[str, str]:
+    """The lines around the table ``compare --across --readme --block BLOCK`` owns."""
+    return (f"<!-- {block} table: written by python -m hero_sumo.compare --across --readme; do not edit by hand -->",
+            f"<!-- end of {block} table -->")
+
+
+ACROSS_BEGIN, ACROSS_END = across_markers()
 
 
 def atomic_text(path: Path, text: str) -> None:

@@ -72,19 +72,45 @@ def load_runs(run_dirs: list[Path]) -> dict[str, list[dict]]:
     return groups
 
 
-def load_summaries(dirs: list[Path]) -> dict[str, dict]:
-    """DIR/summary.json of each comparison, by the directory's name (the scenario's, by convention)."""
-    out = {}
-    for d in dirs:
-        f = d / "summary.json"
-        if not f.is_file():
-            raise FileNotFoundError(f"{f}: no summary; run python -m hero_sumo.compare {d}/*-s[0-9] --out {d} first")
-        try:
-            out[d.name] = json.loads(f.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{f}: not a summary.json ({exc}); write it again with python -m hero_sumo.compare") from exc
-        if "algos" not in out[d.name]:
-            raise ValueError(f"{f}: not a summary.json (no 'algos'); write it again with python -m hero_sumo.compare")
+def _load_summary(d: Path) -> dict:
+    f = d / "summary.json"
+    if not f.is_file():
+        raise FileNotFoundError(f"{f}: no summary; run python -m hero_sumo.compare {d}/*-s[0-9] --out {d} first")
+    try:
+        summary = json.loads(f.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{f}: not a summary.json ({exc}); write it again with python -m hero_sumo.compare") from exc
+    if "algos" not in summary:
+        raise ValueError(f"{f}: not a summary.json (no 'algos'); write it again with python -m hero_sumo.compare")
+    return summary
+
+
+def parse_column(spec: str) -> tuple[str, list[Path]]:
+    """``DIR`` (a column named after the folder) or ``NAME=DIR[,DIR...]`` (one column from several
+    comparisons of one scenario)."""
+    name, eq, dirs = spec.partition("=")
+    if not eq or Path(spec).is_dir():
+        return Path(spec).name, [Path(spec)]
+    paths = [Path(d) for d in dirs.split(",") if d]
+    if not name or not paths:
+        raise ValueError(f"--across {spec!r}: write DIR or NAME=DIR[,DIR...]")
+    return name, paths
+
+
+def load_summaries(columns: list[str | Path]) -> dict[str, dict]:
+    """One summary per column of ``compare --across``: each column's DIR/summary.json, or, for
+    ``NAME=DIR,DIR...``, the methods of several comparisons together, a method found in more than
+    one taken from the first that has it (the rule policy's row too)."""
+    out: dict[str, dict] = {}
+    for spec in columns:
+        name, dirs = parse_column(str(spec))
+        if name in out:
+            raise ValueError(f"--across: two columns named {name!r}; name them with NAME=DIR")
+        algos: dict[str, dict] = {}
+        for d in dirs:
+            for algo, s in _load_summary(d)["algos"].items():
+                algos.setdefault(algo, s)
+        out[name] = {"algos": algos}
     return out
 
 

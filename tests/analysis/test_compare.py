@@ -263,6 +263,40 @@ def test_across_puts_several_comparisons_in_one_table_and_the_readme(tmp_path):
     assert missing.returncode == 2 and "road_c/summary.json: no summary" in missing.stderr
 
 
+def test_an_across_column_gathers_several_comparisons_and_writes_its_own_block(tmp_path):
+    from hero_sumo.analysis.report import ACROSS_BEGIN, ACROSS_END, across_markers
+    from hero_sumo.analysis.summary import write
+
+    for name, algo, values, rule in (("first", "hero", [1.0, 0.9, 0.2], 0.75), ("variant", "idqn", [0.9, 0.85], 0.5),
+                                     ("again", "hero", [0.0, 0.0, 0.0], 0.5)):
+        runs = [_fake_run(tmp_path / name / "runs", algo, s, v, v) for s, v in enumerate(values)]
+        (tmp_path / name / "skills").mkdir()
+        _rule_file(tmp_path / name, 0, rule)
+        write(runs, tmp_path / name)
+    begin, end = across_markers("v2")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{ACROSS_BEGIN}\nkept\n{ACROSS_END}\n{begin}\nstale\n{end}\n")
+    column = "road=" + ",".join(str(tmp_path / n) for n in ("first", "variant", "again"))
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", "--across", column, "--readme", str(readme),
+                          "--block", "v2"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    lines = res.stdout.strip().splitlines()
+    assert lines[0] == "| method | `road` |"
+    rows = {ln.split(" | ")[0].strip("| "): ln for ln in lines[2:]}
+    assert list(rows) == ["hero", "idqn", "rule"]
+    assert "2/3 learned" in rows["hero"]  # from the first comparison, not the second hero's 0/3
+    assert "2/2 learned" in rows["idqn"]
+    assert "0.75 (mean of 1 set of skills)" in rows["rule"]
+    assert readme.read_text() == f"{ACROSS_BEGIN}\nkept\n{ACROSS_END}\n{begin}\n{res.stdout.strip()}\n{end}\n"
+    for bad, why in ((["--across", "=x"], "write DIR or NAME=DIR"),
+                     (["--across", str(tmp_path / "first"), f"first={tmp_path / 'again'}"], "two columns named 'first'"),
+                     (["--across", str(tmp_path / "first"), "--readme", str(readme), "--block", "v3"], "<!-- v3 table")):
+        res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *bad], cwd=ROOT, capture_output=True, text=True,
+                             timeout=300)
+        assert res.returncode == 2 and why in res.stderr, res.stderr
+    assert readme.read_text().count("kept") == 1
+
+
 def test_a_series_decides_skip_and_resume_when_a_runs_turn_comes(tmp_path, monkeypatch, capsys):
     from hero_sumo.experiments import series as compare
 
