@@ -18,9 +18,6 @@ def across_markers(block: str = "scenarios") -> tuple[str, str]:
             f"<!-- end of {block} table -->")
 
 
-ACROSS_BEGIN, ACROSS_END = across_markers()
-
-
 def atomic_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)

@@ -235,8 +235,10 @@ def test_a_series_refuses_complete_runs_trained_with_other_values_than_the_tunin
 
 
 def test_across_puts_several_comparisons_in_one_table_and_the_readme(tmp_path):
-    from hero_sumo.analysis.report import ACROSS_BEGIN, ACROSS_END
+    from hero_sumo.analysis.report import across_markers
     from hero_sumo.analysis.summary import write
+
+    ACROSS_BEGIN, ACROSS_END = across_markers()  # the default block, "scenarios"
 
     for name, hero, idqn in (("road_a", [1.0, 0.9, 0.2], [0.0, 0.1, 0.0]), ("road_b", [0.85, 0.0, 0.0], None)):
         runs = [_fake_run(tmp_path / name / "runs", "hero", s, v, v) for s, v in enumerate(hero)]
@@ -264,8 +266,10 @@ def test_across_puts_several_comparisons_in_one_table_and_the_readme(tmp_path):
 
 
 def test_an_across_column_gathers_several_comparisons_and_writes_its_own_block(tmp_path):
-    from hero_sumo.analysis.report import ACROSS_BEGIN, ACROSS_END, across_markers
+    from hero_sumo.analysis.report import across_markers
     from hero_sumo.analysis.summary import write
+
+    ACROSS_BEGIN, ACROSS_END = across_markers()
 
     for name, algo, values, rule in (("first", "hero", [1.0, 0.9, 0.2], 0.75), ("variant", "idqn", [0.9, 0.85], 0.5),
                                      ("again", "hero", [0.0, 0.0, 0.0], 0.5)):
