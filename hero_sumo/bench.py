@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from hero_sumo._cli import HelpFormatter
+from hero_sumo.sim.sensors.lidar import CASTS
 
 DEFAULT_SCENARIO = "merge"  # the shipped scenario of that name
 
@@ -258,8 +259,8 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=1, help="also measure N worker processes at once against one")
     p.add_argument("--sensors", choices=list(SENSORS), default="both", help="which sensors every step reads (default both)")
     p.add_argument("--renderer", choices=["raster", "tiny"], default="raster", help="camera renderer (tiny: TinyRenderer)")
-    p.add_argument("--lidar-cast", choices=["bullet", "boxes"], default="bullet",
-                   help="lidar rays by Bullet's rayTestBatch or against the collision boxes in numpy")
+    p.add_argument("--lidar-cast", choices=CASTS, default="bullet",
+                   help="lidar rays by Bullet's rayTestBatch, against the bodies' boxes in numpy, or both (hybrid: Bullet's where the boxes may read otherwise)")
     p.add_argument("--robots", type=int, help="bench a generated straight 4-lane road with this many robots instead "
                                              "of SCENARIO (hero_sumo.sim.generate)")
     p.add_argument("--vehicles", type=int, default=0, help="with --robots: SUMO vehicles ahead of the robots")

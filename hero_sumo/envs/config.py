@@ -9,6 +9,7 @@ import json
 import typing
 from dataclasses import dataclass
 
+from hero_sumo.sim.sensors.lidar import CASTS
 from hero_sumo.task.randomisation import Randomisation
 from hero_sumo.task.rewards import RewardConfig
 
@@ -37,7 +38,7 @@ class EnvConfig:
     lidar_rays: int = 360
     lidar_range: float = 1.5
     lidar_threads: int = 0
-    lidar_cast: str = "bullet"  # "bullet": Bullet's rayTestBatch; "boxes": against the bodies' collision boxes in numpy (faster, see LidarConfig)
+    lidar_cast: str = "bullet"  # "bullet": Bullet's rayTestBatch; "boxes": against the bodies' boxes in numpy; "hybrid": both (Lidar.scan_boxes)
     observe_others: bool = False  # option level: add the others' last options to s_h (a variant; not the paper's)
     observe_motion: bool = False  # option level: add the lidar of the agent's previous decision (motion; a variant)
     observe_role: bool = False  # option level: add the robot's role, one-hot (merger, partner), to s_h (a variant)
@@ -139,7 +140,7 @@ def make_config(**kwargs) -> EnvConfig:
     bad = sorted(set(top.get("skill_sensors", ())) - {"camera", "lidar"})
     if bad:
         raise ValueError(f"skill_sensors may hold 'camera' and 'lidar', got {', '.join(map(repr, bad))}")
-    choices = {"camera_renderer": ("raster", "tiny"), "sumo_backend": ("auto", "local", "process"), "lidar_cast": ("bullet", "boxes")}
+    choices = {"camera_renderer": ("raster", "tiny"), "sumo_backend": ("auto", "local", "process"), "lidar_cast": CASTS}
     for name, allowed in choices.items():
         if name in top and top[name] not in allowed:
             raise ValueError(f"env option {name} takes one of {', '.join(allowed)}, got {top[name]!r}")

@@ -18,7 +18,8 @@ from hero_sumo._bullet import BulletClient, pybullet, quiet_stdout
 from hero_sumo.sim.frames import Frame
 from hero_sumo.sim.geometry import LaneGeometry
 from hero_sumo.sim.road_image import GRASS, RoadImage, draw_road
-from hero_sumo.sim.sensors import GroundView, SceneParts
+from hero_sumo.sim.sensors import GroundView, LidarBoxes, SceneParts
+from hero_sumo.sim.sensors.lidar import BOUND, BOX, HULL
 from hero_sumo.vehicle_dynamics import DiffDriveRobot, RobotSpec
 
 PROXY_HEIGHT = 0.08
@@ -57,11 +58,13 @@ class BulletWorld:
         self._frames: tuple = ()  # the bodies' frames as of the last snapshot (see visual_snapshot)
         self._unread: set[int] = set()  # the bodies moved since
         # the collision boxes the lidar casts against: body -> (centre offsets (k, 3) and rotations
-        # (k, 3, 3) in the base's frame, half extents (k, 3)); and the parts of the robots that are
-        # not boxes, as heights above the ground (low, high) and whether their body's boxes cover them in plan
+        # (k, 3, 3) in the base's frame, half extents (k, 3)); and each robot's parts that are not
+        # boxes (wheels, casters, a base of other shapes): body -> [(link, low, high)], their heights
+        # above the ground as loaded, whose rays the lidar leaves to Bullet (Lidar.scan_boxes)
         self._boxes: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._other_shapes: list[tuple[float, float, bool]] = []
-        self._boxes_only = True  # every robot's base is made of boxes
+        self._wheels: dict[int, list[tuple[np.ndarray, float, float]]] = {}  # body -> (axle centre in the base's frame, radius, width)
+        self._other_parts: dict[int, list[tuple[int, float, float]]] = {}
+        self._sections: dict[tuple[int, float], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}  # (body, height) -> boxes
 
     # -- the road --------------------------------------------------------------------------
     def _build_ground(self) -> None:
@@ -93,51 +96,86 @@ class BulletWorld:
         self.robots[name] = robot
         self._read_visuals(robot.body)
         self._radius[robot.body] = self._bounding_radius(robot.body)
-        self._read_collision_boxes(robot.body)
+        self._read_collision_boxes(robot)
         return robot
 
-    # Bullet pads the bounds of a part that is not a box by its collision margin (URDF cylinders load
-    # as convex meshes with 3 mm): a part this close to its body's boxes in plan counts as covered
-    LIDAR_PAD = 0.005
-
-    def _read_collision_boxes(self, body: int) -> None:
-        """The base's collision boxes (what the lidar meets of a robot), and for every other part
-        its heights and whether those boxes cover it in plan (read in the pose it was loaded in:
-        level, at its spawn height)."""
-        c = self.client
-        offs, rots, halves = [], [], []
+    def _read_collision_boxes(self, robot: DiffDriveRobot) -> None:
+        """The base's collision boxes, its wheels (cylinders about their axles, so their section at
+        any height stays put in the base's frame as they turn), and the heights of every other part
+        that is not one of the boxes (read in the pose the body was loaded in: level, at its spawn
+        height)."""
+        c, body = self.client, robot.body
+        offs, rots, halves, others = [], [], [], []
         for shape in c.getCollisionShapeData(body, -1):
             if shape[2] != pybullet.GEOM_BOX:
-                self._boxes_only = False
+                others.append(-1)
                 continue
             offs.append(shape[5])
             rots.append(np.reshape(c.getMatrixFromQuaternion(shape[6]), (3, 3)))
             halves.append(np.asarray(shape[3][:3], float) / 2)
         self._boxes[body] = (np.array(offs, float).reshape(-1, 3), np.array(rots).reshape(-1, 3, 3), np.array(halves).reshape(-1, 3))
-        lo_box, hi_box = c.getAABB(body, -1)  # exact for a box
-        pad = self.LIDAR_PAD
-        for link in range(c.getNumJoints(body)):
+        spec = robot.spec
+        wheels = (robot.left, robot.right)
+        self._wheels[body] = [(np.asarray(c.getJointInfo(body, j)[14], float), spec.wheel_radius, spec.wheel_width) for j in wheels]
+        parts = []
+        for link in sorted(set(others)) + [j for j in range(c.getNumJoints(body)) if j not in wheels]:
             lo, hi = c.getAABB(body, link)
-            inside = lo[0] >= lo_box[0] - pad and hi[0] <= hi_box[0] + pad and lo[1] >= lo_box[1] - pad and hi[1] <= hi_box[1] + pad
-            self._other_shapes.append((lo[2], hi[2], inside))
+            parts.append((link, lo[2], hi[2]))
+        self._other_parts[body] = parts
 
-    def lidar_boxes(self, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-        """Every box a horizontal ray at ``height`` can meet, where Bullet has it now: centres
-        (M, 3), rotations (M, 3, 3) local -> world, half extents (M, 3), bodies (M,). None when some
-        part of a robot that is not a box reaches that height outside its boxes in plan, or a robot's
-        base is not made of boxes (then only Bullet's own ray test is exact)."""
+    # pybullet loads a URDF cylinder as a convex hull with this collision margin around it: the
+    # wheel's face that Bullet's rays meet (tests/sim/test_lidar_boxes.py measures it)
+    HULL_MARGIN = 0.001
+    # a part's heights as loaded are widened by this much before they are compared with the
+    # lidar's: the robot pitches and rolls a little as it drives
+    PART_HEIGHT_SLACK = 0.01
+
+    def _section(self, robot: DiffDriveRobot, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The boxes a level robot meets a horizontal ray at ``height`` with, in its base's frame,
+        and their kinds: its collision boxes, and each wheel's section there as Bullet has it (the
+        hull's margin included) in a slab 2 cm thick about that height."""
+        key = (robot.body, height)
+        if key not in self._sections:
+            offs, rots, halves = self._boxes[robot.body]
+            kind = np.full(len(halves), BOX)
+            m, base_z = self.HULL_MARGIN, robot.spec.centre_height
+            for axle, radius, width in self._wheels[robot.body]:
+                dz = height - (base_z + axle[2])
+                if abs(dz) < radius + m:
+                    chord = math.sqrt((radius + m) ** 2 - dz**2)
+                    offs = np.vstack([offs, [axle[0], axle[1], height - base_z]])
+                    rots = np.concatenate([rots, np.eye(3)[None]])
+                    halves = np.vstack([halves, [chord, width / 2 + m, 0.01]])
+                    kind = np.append(kind, HULL)
+            self._sections[key] = (offs, rots, halves, kind)
+        return self._sections[key]
+
+    def lidar_boxes(self, height: float) -> LidarBoxes:
+        """What a horizontal ray at ``height`` can meet, where Bullet has it now: the robots'
+        collision boxes and SUMO's cars' proxies (``BOX``), the robots' wheels' sections there
+        (``HULL``), and Bullet's bounding box now of any other part of a robot that reaches that
+        height (``BOUND``: the lidar casts the rays that come near one with Bullet's own test)."""
         cid = self._cid
-        if not self._boxes_only or any(lo <= height <= hi and not inside for lo, hi, inside in self._other_shapes):
-            return None
-        centres, rots, halves, bodies = [], [], [], []
+        centres, rots, halves, bodies, kinds = [], [], [], [], []
+        slack = self.PART_HEIGHT_SLACK
         for robot in self.robots.values():
             p, q = pybullet.getBasePositionAndOrientation(robot.body, physicsClientId=cid)
             r = np.reshape(pybullet.getMatrixFromQuaternion(q, physicsClientId=cid), (3, 3))
-            off, rot, half = self._boxes[robot.body]
+            off, rot, half, kind = self._section(robot, height)
             centres.append(np.asarray(p) + off @ r.T)
             rots.append(r @ rot)
             halves.append(half)
             bodies.append(np.full(len(half), robot.body))
+            kinds.append(kind)
+            for link, lo_z, hi_z in self._other_parts[robot.body]:
+                if lo_z - slack <= height <= hi_z + slack:
+                    lo, hi = pybullet.getAABB(robot.body, link, physicsClientId=cid)
+                    lo, hi = np.asarray(lo), np.asarray(hi)
+                    centres.append(((lo + hi) / 2)[None])
+                    rots.append(np.eye(3)[None])
+                    halves.append(((hi - lo) / 2)[None])
+                    bodies.append(np.array([robot.body]))
+                    kinds.append(np.array([BOUND]))
         if self.proxies:
             ids = list(self.proxies.values())
             pose, box = np.array([self._proxy_pose[b] for b in ids]), np.array([self._proxy_box[b] for b in ids])
@@ -148,9 +186,11 @@ class BulletWorld:
             rots.append(r)
             halves.append(box[:, 1:])
             bodies.append(np.array(ids))
+            kinds.append(np.full(len(ids), BOX))
         if not centres:
-            return np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros(0, int)
-        return np.concatenate(centres), np.concatenate(rots), np.concatenate(halves), np.concatenate(bodies)
+            return LidarBoxes(np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0, int))
+        return LidarBoxes(np.concatenate(centres), np.concatenate(rots), np.concatenate(halves), np.concatenate(bodies),
+                          np.concatenate(kinds))
 
     def _bounding_radius(self, body: int) -> float:
         """A radius around the base's origin that holds every link of the body in the ground plane,

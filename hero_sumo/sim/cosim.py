@@ -166,11 +166,12 @@ class CoSim:
         if not ids:
             return {}
         poses = [self._bullet_poses[v] for v in ids]
-        boxes = self.world.lidar_boxes(self.lidar.config.height) if self.lidar.config.cast == "boxes" else None
-        if boxes is None:  # Bullet's own ray test (asked for, or a robot with parts outside its boxes)
-            rows = self.lidar.scan(poses, self.world.obstacle_circles())
+        cast = self.lidar.config.cast
+        if cast in ("boxes", "hybrid"):
+            rows = self.lidar.scan_boxes(poses, self.world.lidar_boxes(self.lidar.config.height), [self.world.robots[v].body for v in ids],
+                                         hybrid=cast == "hybrid")
         else:
-            rows = self.lidar.scan_boxes(poses, boxes, [self.world.robots[v].body for v in ids])
+            rows = self.lidar.scan(poses, self.world.obstacle_circles())
         return dict(zip(ids, rows, strict=True))
 
     def images(self, ids: list[str]) -> dict[str, np.ndarray]:

@@ -24,7 +24,7 @@ def _run(tmp_path, *args):
     ("--curriculum=merger", "curriculum must be one of none, merger-first"),
     ("--explore-floor=0.2,x", "--explore-floor takes START[,END[,FRACTION]]"),
     ("--explore-floor=1.5", "explore_floor [1.5, 1.5, 1.0]: START and END must be in [0, 1)"),
-    ("--env=lidar_cast=gpu", "env option lidar_cast takes one of bullet, boxes, got 'gpu'"),
+    ("--env=lidar_cast=gpu", "env option lidar_cast takes one of bullet, boxes, hybrid, got 'gpu'"),
     ("--sac=lane_cue=side", "sac option lane_cue takes current, target or both, got 'side'"),
     ("--sac=sac_steps=many", "sac option sac_steps takes a whole number, got 'many'"),
     ("--sac=bogus=1", "unknown sac option(s) bogus; valid:"),

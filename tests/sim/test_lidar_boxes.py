@@ -1,8 +1,9 @@
-"""The lidar cast against the bodies' collision boxes in numpy (``LidarConfig(cast="boxes")``)
-reads what Bullet's rayTestBatch reads on the same bodies: the faces of SUMO's cars' proxies and
-of the robots' chassis alike; near a box's vertical edge Bullet's own ray test (GJK) is off the
-exact box by up to a few millimetres, and Bullet's wheels, convex hulls with a 3 mm collision
-margin flush with the chassis' sides, read a millimetre or two nearer in Bullet."""
+"""The lidar cast against the bodies' boxes in numpy (``LidarConfig(cast="boxes")`` and
+``"hybrid"``) against Bullet's rayTestBatch on the same bodies. Bullet's own ray test meets a box or
+a hull anywhere within its 1 mm collision margin, and near a box's vertical edges or at a grazing
+angle it is off the exact box by up to a few millimetres (or misses a corner the box has): the exact
+boxes read what Bullet reads within 1 mm on 0.986-0.989 of the rays that hit; the hybrid, which
+leaves those rays to Bullet, on 0.999 of them and never more than Bullet's margin off."""
 
 from __future__ import annotations
 
@@ -16,65 +17,123 @@ from hero_sumo.vehicle_dynamics import RobotSpec
 from tests.support import MERGE
 
 
-def _compare(cs_or_world, lidar: Lidar, poses, own):
-    world = getattr(cs_or_world, "world", cs_or_world)
-    bullet = lidar.scan(poses) * lidar.config.range
-    boxes = lidar.scan_boxes(poses, world.lidar_boxes(lidar.config.height), own) * lidar.config.range
+class _Counted(Lidar):
+    """A lidar that counts the rays it leaves to Bullet."""
+
+    cast_by_bullet = 0
+
+    def _bullet(self, p, rows, cols):
+        self.cast_by_bullet += len(rows)
+        return super()._bullet(p, rows, cols)
+
+
+def _compare(world: BulletWorld, lidar: Lidar, poses, own, hybrid: bool):
+    bullet = lidar.scan(poses, world.obstacle_circles()) * lidar.config.range
+    lidar.cast_by_bullet = 0  # what scan_boxes leaves to Bullet (a _Counted lidar)
+    boxes = lidar.scan_boxes(poses, world.lidar_boxes(lidar.config.height), own, hybrid=hybrid) * lidar.config.range
     return bullet, boxes
 
 
-def test_box_lidar_reads_proxies_as_bullet_does():
+def _proxy_grid(world: BulletWorld, rng) -> list:
+    """Cars of every size and heading, apart, some too low for the rays; poses between them."""
+    cells = [(x, y) for x in np.arange(-2.0, 2.01, 0.5) for y in np.arange(-2.0, 2.01, 0.5)]
+    for k, (x, y) in enumerate(cells):
+        if k % 3 == 0:
+            continue
+        height = 0.03 if k % 7 == 0 else 0.08
+        world.spawn_proxy(f"v{k}", rng.uniform(0.1, 0.3), rng.uniform(0.08, 0.2), height, (1, 0, 0))
+        world.move_proxy(f"v{k}", x + rng.uniform(-0.05, 0.05), y + rng.uniform(-0.05, 0.05), rng.uniform(-np.pi, np.pi))
+    return [(x + 0.25, y + 0.25, rng.uniform(-np.pi, np.pi)) for x, y in cells[::3]]
+
+
+def test_box_lidar_reads_proxies_as_bullet_does_within_its_margin():
     world = BulletWorld(Scenario.load(MERGE).geometry)
     try:
         rng = np.random.default_rng(0)
-        cells = [(x, y) for x in np.arange(-2.0, 2.01, 0.5) for y in np.arange(-2.0, 2.01, 0.5)]
-        for k, (x, y) in enumerate(cells):  # cars of every size and heading, apart; some too low for the rays
-            if k % 3 == 0:
-                continue
-            height = 0.03 if k % 7 == 0 else 0.08
-            world.spawn_proxy(f"v{k}", rng.uniform(0.1, 0.3), rng.uniform(0.08, 0.2), height, (1, 0, 0))
-            world.move_proxy(f"v{k}", x + rng.uniform(-0.05, 0.05), y + rng.uniform(-0.05, 0.05), rng.uniform(-np.pi, np.pi))
-        lidar = Lidar(world.client)
-        poses = [(x + 0.25, y + 0.25, rng.uniform(-np.pi, np.pi)) for x, y in cells[::3]]  # between the cars
-        bullet, boxes = _compare(world, lidar, poses, None)
+        poses = _proxy_grid(world, rng)
+        lidar = _Counted(world.client)
+        bullet, boxes = _compare(world, lidar, poses, None, hybrid=False)
+        assert lidar.cast_by_bullet == 0  # nothing but boxes
         hit = bullet < lidar.config.range
-        d = np.abs(bullet - boxes)[hit]
         assert hit.sum() > 3000
-        # measured 0.962 and 0.989: Bullet's ray test (GJK) is off the boxes' edges by up to a few mm
-        assert (d <= 1e-4).mean() >= 0.95
-        assert (d <= 1e-3).mean() >= 0.98
+        d = np.abs(bullet - boxes)[hit]
+        assert (d <= 1e-3).mean() >= 0.98  # measured 0.989: Bullet's margin, its edges
+        bullet, hybrid = _compare(world, lidar, poses, None, hybrid=True)
+        d = np.abs(bullet - hybrid)[hit]
+        assert (d <= 1e-3).mean() >= 0.998  # measured 0.9989
+        assert d.max() <= 1.2e-3  # measured 1.07 mm: where Bullet meets a face within its margin
+        assert 0 < lidar.cast_by_bullet < 0.2 * hit.sum()  # measured 532 of 4,361
     finally:
         world.close()
 
 
-def test_box_lidar_reads_driven_scenes_as_bullet_does_but_for_the_wheels_margin():
+def test_box_lidar_reads_driven_scenes_as_bullet_does_within_its_margin():
     import hero_sumo
 
     env = hero_sumo.parallel_env(MERGE, level="skill", seed=1, skill_sensors=("lidar",), time_limit=10**6)
-    diffs = []
+    diffs: dict[bool, list] = {False: [], True: []}
     for episode in range(2):
         env.reset(seed=episode)
         cs, rng = env.unwrapped.cosim, np.random.default_rng(episode)
-        while env.agents and len(diffs) < 40 * (episode + 1):
+        steps = 0
+        while env.agents and steps < 40:
             env.step({a: np.array([rng.uniform(0.05, 0.3), rng.uniform(-1, 1)], np.float32) for a in env.agents})
+            steps += 1
             ids = list(cs.ids)
-            bullet, boxes = _compare(cs, cs.lidar, [cs._bullet_poses[v] for v in ids], [cs.world.robots[v].body for v in ids])
-            diffs.append((bullet - boxes)[bullet < cs.lidar.config.range])
+            for hybrid in (False, True):
+                bullet, boxes = _compare(cs.world, cs.lidar, [cs._bullet_poses[v] for v in ids],
+                                         [cs.world.robots[v].body for v in ids], hybrid)
+                diffs[hybrid].append(np.abs(bullet - boxes)[bullet < cs.lidar.config.range])
     env.close()
-    d = np.concatenate(diffs)
-    assert len(d) > 5000  # rays that hit something
-    assert (np.abs(d) <= 1e-3).mean() >= 0.9  # measured 0.93: within a millimetre
-    assert (np.abs(d) <= 5e-3).mean() >= 0.98  # measured 0.99: the wheels' margin, the edges
+    boxes, hybrid = np.concatenate(diffs[False]), np.concatenate(diffs[True])
+    assert len(boxes) > 5000  # rays that hit something
+    assert (boxes <= 1e-3).mean() >= 0.98  # measured 0.986 (3 episodes)
+    assert (hybrid <= 1e-3).mean() >= 0.999  # measured 0.9993
+    assert hybrid.max() <= 1.2e-3  # measured 1.09 mm
 
 
-def test_box_lidar_falls_back_to_bullet_where_a_part_reaches_out_of_the_boxes():
+def test_the_wheels_face_is_where_bullet_meets_it():
     world = BulletWorld(Scenario.load(MERGE).geometry)
     try:
-        world.add_robot("long", RobotSpec())
-        assert world.lidar_boxes(0.05) is not None
-        world.add_robot("stub", RobotSpec(length=0.04))  # its wheels stick out before and behind the chassis
-        assert world.lidar_boxes(0.05) is None
-        assert world.lidar_boxes(0.2) is not None  # nothing reaches that high
+        spec = RobotSpec()
+        world.add_robot("a", spec).place(0.0, 0.0, 0.0)
+        lidar = Lidar(world.client)
+        # rays straight at the robot's left side from 0.5 m: over the wheel (|x| < its chord), then the chassis
+        xs = np.array([-0.06, -0.015, 0.0, 0.015, 0.06])
+        poses = [(x, 0.5, -np.pi / 2) for x in xs]
+        bullet = lidar.scan(poses)[:, 0] * lidar.config.range
+        boxes = lidar.scan_boxes(poses, world.lidar_boxes(lidar.config.height), None)[:, 0] * lidar.config.range
+        side = 0.5 - spec.width / 2
+        np.testing.assert_allclose(bullet, side - np.array([0, 1, 1, 1, 0]) * BulletWorld.HULL_MARGIN, atol=1e-4)
+        np.testing.assert_allclose(boxes, bullet, atol=1e-4)
+    finally:
+        world.close()
+
+
+def test_parts_that_are_not_boxes_are_left_to_bullet():
+    """A lidar at 2 cm sees the robots' wheels and casters only (the chassis starts at 2.5 cm), and
+    robots shorter than their wheels show them before and behind: the rays near a caster (a bound)
+    are Bullet's, those at a wheel its section's."""
+    world = BulletWorld(Scenario.load(MERGE).geometry)
+    try:
+        rng = np.random.default_rng(3)
+        for k in range(12):
+            spec = RobotSpec(length=0.04) if k % 2 else RobotSpec()
+            world.add_robot(f"r{k}", spec).place((k % 4) * 0.45, (k // 4) * 0.4, rng.uniform(-np.pi, np.pi))
+        bodies = [r.body for r in world.robots.values()]
+        for height in (0.02, 0.05):
+            lidar = _Counted(world.client, LidarConfig(height=height))
+            poses = [(x + 0.22, y + 0.2, rng.uniform(-np.pi, np.pi)) for x in (0.0, 0.45, 0.9) for y in (0.0, 0.4)]
+            bullet, hybrid = _compare(world, lidar, poses, None, hybrid=True)
+            hit = bullet < lidar.config.range
+            assert hit.sum() > 200
+            d = np.abs(bullet - hybrid)[hit]
+            assert (d <= 1e-3).mean() >= 0.995 and d.max() <= 1.2e-3  # measured 1.0 at both heights
+            _, boxes = _compare(world, lidar, poses, None, hybrid=False)
+            assert (lidar.cast_by_bullet > 0) == (height == 0.02)  # the casters reach 3 cm
+            assert (np.abs(bullet - boxes)[hit] <= 5e-3).mean() >= 0.97  # measured 0.987, 0.993
+        assert world.lidar_boxes(0.05).kind.tolist().count(0) == 0
+        assert sorted(set(world.lidar_boxes(0.05).body.tolist())) == sorted(bodies)
     finally:
         world.close()
 

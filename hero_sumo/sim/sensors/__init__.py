@@ -2,7 +2,7 @@
 same image rasterised with numpy: ``RasterCamera``). Both read poses in Bullet's frame."""
 
 from hero_sumo.sim.sensors.camera import Camera, CameraConfig
-from hero_sumo.sim.sensors.lidar import Lidar, LidarConfig
+from hero_sumo.sim.sensors.lidar import Lidar, LidarBoxes, LidarConfig
 from hero_sumo.sim.sensors.raster import GroundView, RasterCamera, SceneParts, paint_polygons
 
-__all__ = ["Camera", "CameraConfig", "GroundView", "Lidar", "LidarConfig", "RasterCamera", "SceneParts", "paint_polygons"]
+__all__ = ["Camera", "CameraConfig", "GroundView", "Lidar", "LidarBoxes", "LidarConfig", "RasterCamera", "SceneParts", "paint_polygons"]
