@@ -265,7 +265,8 @@ class RasterCamera:
         down = dz < -1e-12
         t = np.where(down, (g.z - c.mount_z) / np.where(down, dz, -1.0), np.inf)  # = depth along the view axis
         rows = np.nonzero(down & (t <= c.far))[0]  # TinyRenderer's depth buffer starts at the far plane
-        self._rows = rows
+        assert not len(rows) or np.array_equal(rows, np.arange(rows[0], rows[-1] + 1)), "the ground's rows are one band"
+        self._rows = slice(int(rows[0]), int(rows[-1]) + 1) if len(rows) else slice(0, 0)  # the image rows that see the ground
         self._ahead = (c.mount_x + t[rows] * (b[rows] * sp + cp)) * g.ppm  # texels ahead of the robot's centre
         self._left = (-t[rows, None] * a[None, :]) * g.ppm  # (R, W) texels to its left
         up = tiny_shade_factor(np.array([0.0, 0.0, 1.0]))
@@ -307,13 +308,15 @@ class RasterCamera:
         ahead, left = self._ahead[None, :, None], self._left[None]
         col = np.floor(c0 + ahead * cy - left * sy)  # (n, R, W) texel column ...
         row = np.floor(r0 + ahead * sy + left * cy)  # ... and texel row counted from the quad's -y edge
-        inside = (col >= 0) & (col < tw) & (row >= 0) & (row < th)
-        index = np.where(inside, (th - 1 - row) * tw + col, self._grass_index).astype(np.intp)
+        ci, ri = col.astype(np.intp), row.astype(np.intp)
+        inside = (ci >= 0) & (ci < tw) & (ri >= 0) & (ri < th)
+        index = (th - 1 - ri) * tw + ci
+        index[~inside] = self._grass_index
         if np.abs(p[:, :2]).max() > g.grass_half - c.far - c.mount_x - 1.0:  # the grass box's edge may be in view
             x = (col / g.ppm + g.x0)
             y = (row / g.ppm + g.y0)
             index[~inside & ((np.abs(x) > g.grass_half) | (np.abs(y) > g.grass_half))] = self._grass_index + 1
-        images[:, self._rows] = self._palette[index]
+        np.take(self._palette, index, axis=0, out=images[:, self._rows], mode="clip")  # every index is in the palette
         if parts is not None and len(parts):
             bases = self._bases(p)
             parts, key = self._in_sight(parts, bases)
