@@ -62,7 +62,7 @@ class BulletWorld:
         # boxes (wheels, casters, a base of other shapes): body -> [(link, low, high)], their heights
         # above the ground as loaded, whose rays the lidar leaves to Bullet (Lidar.scan_boxes)
         self._boxes: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._wheels: dict[int, list[tuple[np.ndarray, float, float]]] = {}  # body -> (axle centre in the base's frame, radius, width)
+        self._axles: dict[int, list[np.ndarray]] = {}  # body -> each wheel's axle centre in the base's frame
         self._other_parts: dict[int, list[tuple[int, float, float]]] = {}
         self._sections: dict[tuple[int, float], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}  # (body, height) -> boxes
 
@@ -105,20 +105,20 @@ class BulletWorld:
         that is not one of the boxes (read in the pose the body was loaded in: level, at its spawn
         height)."""
         c, body = self.client, robot.body
-        offs, rots, halves, others = [], [], [], []
+        offs, rots, halves = [], [], []
+        base_has_others = False  # a base shape that is not a box: the whole base is then a bound
         for shape in c.getCollisionShapeData(body, -1):
             if shape[2] != pybullet.GEOM_BOX:
-                others.append(-1)
+                base_has_others = True
                 continue
             offs.append(shape[5])
             rots.append(np.reshape(c.getMatrixFromQuaternion(shape[6]), (3, 3)))
             halves.append(np.asarray(shape[3][:3], float) / 2)
         self._boxes[body] = (np.array(offs, float).reshape(-1, 3), np.array(rots).reshape(-1, 3, 3), np.array(halves).reshape(-1, 3))
-        spec = robot.spec
         wheels = (robot.left, robot.right)
-        self._wheels[body] = [(np.asarray(c.getJointInfo(body, j)[14], float), spec.wheel_radius, spec.wheel_width) for j in wheels]
+        self._axles[body] = [np.asarray(c.getJointInfo(body, j)[14], float) for j in wheels]
         parts = []
-        for link in sorted(set(others)) + [j for j in range(c.getNumJoints(body)) if j not in wheels]:
+        for link in [-1] * base_has_others + [j for j in range(c.getNumJoints(body)) if j not in wheels]:
             lo, hi = c.getAABB(body, link)
             parts.append((link, lo[2], hi[2]))
         self._other_parts[body] = parts
@@ -139,7 +139,8 @@ class BulletWorld:
             offs, rots, halves = self._boxes[robot.body]
             kind = np.full(len(halves), BOX)
             m, base_z = self.HULL_MARGIN, robot.spec.centre_height
-            for axle, radius, width in self._wheels[robot.body]:
+            radius, width = robot.spec.wheel_radius, robot.spec.wheel_width
+            for axle in self._axles[robot.body]:
                 dz = height - (base_z + axle[2])
                 if abs(dz) < radius + m:
                     chord = math.sqrt((radius + m) ** 2 - dz**2)
