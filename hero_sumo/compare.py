@@ -57,7 +57,8 @@ def main(argv=None) -> int:
                    help="with --train: use the sets of skills of another comparison (its OUT/skills) instead of training them")
     p.add_argument("--tuning", type=Path, help="the tuning.json whose choices --train gives the runs and the summary names (default OUT/tuning.json)")
     p.add_argument("--eval-on", action="append", default=[], metavar="SCENARIO",
-                   help="also evaluate every run (and the rule policy) on this scenario, e.g. a held-out road (repeatable)")
+                   help="also evaluate every run (and the rule policy) on this scenario, e.g. a held-out road (repeatable); "
+                        "with --train, each run as soon as it is trained")
     p.add_argument("--readme", type=Path, help="also write the table into this markdown file, between its results-table markers")
     p.add_argument("--across", nargs="+", metavar="DIR|NAME=DIR,DIR",
                    help="one table of several comparisons' summary.json, a column each (e.g. one per scenario), or a "
@@ -103,7 +104,7 @@ def _run(args) -> int:
     if args.train:
         try:
             runs += train_all(args.train, args.seeds, args.out, args.algos, args.parallel, args.episodes, args.skill_sets,
-                              args.train_arg, args.eval_episodes, args.skills_dir, args.tuning)
+                              args.train_arg, args.eval_episodes, args.skills_dir, args.tuning, args.eval_on)
         except SeriesMismatch as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -81,12 +81,13 @@ class SeriesMismatch(ValueError):
     """A complete run in --out that the series would skip although it was trained otherwise."""
 
 
-def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete) -> None:
+def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete, then=None) -> None:
     """Run ``python -m hero_sumo.train ARGS --run-dir DIR`` for every job not yet ``done``,
     ``parallel`` at a time; an interrupted run resumes from its checkpoint. Whether a job is done,
     and whether it resumes, is decided when its turn comes, not when the list is made: a run that
     another series completed meanwhile is skipped, and a run directory removed meanwhile starts
-    afresh rather than failing with nothing to resume."""
+    afresh rather than failing with nothing to resume. ``then(DIR)``: the commands (ARGS, LOG) that
+    follow a run that trained successfully, run before the next job (see :func:`_run_commands`)."""
 
     def commands():
         for args, run_dir in jobs:
@@ -95,7 +96,10 @@ def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete)
             resume = ["--resume"] if (run_dir / "config.json").exists() else []
             yield ["hero_sumo.train", *args, "--run-dir", str(run_dir), "--no-progress", *resume], run_dir.parent / f".{run_dir.name}.log"
 
-    _run_commands(commands(), parallel)
+    def after(args: list[str]) -> list:
+        return list(then(Path(args[args.index("--run-dir") + 1]))) if then and "--run-dir" in args else []
+
+    _run_commands(commands(), parallel, after)
 
 
 _ON_RAY: dict = {"address": None}  # set by ``on_ray``: where _run_commands sends its commands
@@ -116,37 +120,43 @@ def on_ray(address: str | None):
         _ON_RAY["address"] = before
 
 
-def _run_commands(cmds, parallel: int) -> None:
+def _run_commands(cmds, parallel: int, after=None) -> None:
     """``python -m ARGS`` for each (ARGS, LOG) of the iterable, ``parallel`` at a time, the output
     to LOG; the next item is drawn only when a slot is free, and a failure is reported when it
-    happens. Inside ``on_ray``, on the Ray cluster instead (:func:`_run_commands_ray`)."""
+    happens. ``after(ARGS)``: the commands that follow one that exited 0 (a run's evaluations on
+    other scenarios), run before the iterable's next item, so a series stopped midway holds its
+    finished runs whole. Inside ``on_ray``, on the Ray cluster instead (:func:`_run_commands_ray`)."""
     if _ON_RAY["address"] is not None:
-        _run_commands_ray(cmds, _ON_RAY["address"], parallel)
+        _run_commands_ray(cmds, _ON_RAY["address"], parallel, after)
         return
-    running: list[tuple[subprocess.Popen, Path]] = []
+    running: list[tuple[subprocess.Popen, list[str], Path]] = []
+    follow: list[tuple[list[str], Path]] = []
 
     def reap() -> int:
-        for p, log_path in list(running):
+        for p, args, log_path in list(running):
             if p.poll() is not None:
-                running.remove((p, log_path))
+                running.remove((p, args, log_path))
                 if p.returncode != 0:
                     print(f"failed (exit {p.returncode}): see {log_path}", flush=True)
+                elif after is not None:
+                    follow.extend(after(args))
         return len(running)
 
     items = iter(cmds)
     while True:
         while reap() >= parallel:
             time.sleep(2.0)
-        item = next(items, None)
+        item = follow.pop(0) if follow else next(items, None)
         if item is None:
-            break
+            if not running:
+                break
+            time.sleep(2.0)  # a running command may still bring follow-ups
+            continue
         args, log_path = item
         print("start:", " ".join(args), flush=True)
         log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(log_path, "a") as log:
-            running.append((subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT), log_path))
-    while reap():
-        time.sleep(2.0)
+            running.append((subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT), args, log_path))
 
 
 def _command_task(args: list[str], log_path: str, cwd: str) -> int:
@@ -156,10 +166,11 @@ def _command_task(args: list[str], log_path: str, cwd: str) -> int:
         return subprocess.run([sys.executable, "-m", *args], cwd=cwd, stdout=log, stderr=subprocess.STDOUT).returncode
 
 
-def _run_commands_ray(cmds, address: str, parallel: int) -> None:
+def _run_commands_ray(cmds, address: str, parallel: int, after=None) -> None:
     """Each (ARGS, LOG) as a Ray task of one CPU; a task that fails (a non-zero exit, or its worker
     or node lost) is run once more, resuming where it stopped, and a second failure is reported
-    by name: none is dropped silently. With ``local``, a Ray of ``parallel`` CPUs on this machine."""
+    by name: none is dropped silently; ``after(ARGS)``'s commands are submitted when one succeeds.
+    With ``local``, a Ray of ``parallel`` CPUs on this machine."""
     try:
         import ray
     except ImportError as exc:  # pragma: no cover - depends on the extra
@@ -196,6 +207,8 @@ def _run_commands_ray(cmds, address: str, parallel: int) -> None:
             else:
                 why = f"exit {rc}"
             if rc == 0:
+                for follow in after(args) if after is not None else ():
+                    submit(*follow, 0)
                 continue
             if attempt == 0:
                 submit(args, log_path, 1)
@@ -215,9 +228,7 @@ def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, pa
     by role), and the rule policy there with each set of skills (OUT/skills/rule-K_<stem>.json)."""
     from hero_sumo.learn.run.config import make_config
 
-    cmds = [(["hero_sumo.evaluate", str(d), "--scenario", sc, "--episodes", str(episodes)], d.parent / f".{d.name}.eval.log")
-            for sc in scenarios for d in run_dirs if not (d / f"eval_{Path(sc).stem}.json").exists()]
-    _run_commands(cmds, parallel)
+    _run_commands([cmd for d in run_dirs for cmd in _eval_commands(d, scenarios, episodes)], parallel)
     for sc in scenarios:
         cfg = make_config(sc)
         cfg.env = {**cfg.env, **_env_options(extra)}
@@ -226,6 +237,12 @@ def evaluate_elsewhere(run_dirs: list[Path], scenarios: list[str], out: Path, pa
             if not rule.exists() and (skills := skills_file(skills_root, k)).exists():
                 _rule_row(rule, sc, skills, cfg, episodes, skills=str(skills), skill_set=k, evaluated_on=Path(sc).stem,
                           shuffle_starts=bool(cfg.env.get("shuffle_starts", False)))
+
+
+def _eval_commands(run_dir: Path, scenarios: list[str], episodes: int) -> list[tuple[list[str], Path]]:
+    """The evaluations of ``run_dir``'s best checkpoint on ``scenarios`` that it does not hold yet."""
+    return [(["hero_sumo.evaluate", str(run_dir), "--scenario", sc, "--episodes", str(episodes)], run_dir.parent / f".{run_dir.name}.eval.log")
+            for sc in scenarios if not (run_dir / f"eval_{Path(sc).stem}.json").exists()]
 
 
 def chosen_values(path: Path, algo: str) -> dict:
@@ -241,8 +258,9 @@ def _assign(values: dict) -> list[str]:
 
 def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: int, episodes: int | None,
               skill_sets: int = 3, extra: list[str] | None = None, eval_episodes: int = 100, skills_dir: Path | None = None,
-              tuning: Path | None = None) -> list[Path]:
-    """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced."""
+              tuning: Path | None = None, eval_on: list[str] | None = None) -> list[Path]:
+    """The sets of skills, then every (method, seed) run, seeds first so a stopped series is balanced;
+    each run, once trained, is evaluated on the scenarios of ``eval_on`` before the next run starts."""
     tuning = tuning or out / "tuning.json"
     chosen = {algo: chosen_values(tuning, algo) for algo in algos}
     stale = []  # checked before anything is trained: skipping these would mix skills or learner values silently
@@ -267,5 +285,5 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
             if episodes is not None:
                 args += ["--episodes", str(episodes)]
             jobs.append((args, out / f"{algo}-s{seed}"))
-    _run_jobs(jobs, parallel)
+    _run_jobs(jobs, parallel, then=lambda d: _eval_commands(d, eval_on or [], eval_episodes) if _complete(d) else [])
     return [d for _, d in jobs if (d / "eval.json").exists()]

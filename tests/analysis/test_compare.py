@@ -329,6 +329,36 @@ def test_a_series_decides_skip_and_resume_when_a_runs_turn_comes(tmp_path, monke
     assert "failed (exit 3): see" in out and ".hero-s0.log" in out and out.count("failed") == 1
 
 
+def test_a_trained_run_is_evaluated_elsewhere_before_the_next_run_starts(tmp_path, monkeypatch, capsys):
+    from hero_sumo.experiments import series as compare
+
+    d0, d1, d2 = (tmp_path / f"hero-s{s}" for s in range(3))
+    launched = []
+
+    class FakeProcess:
+        def __init__(self, cmd, stdout, stderr):
+            name = Path(cmd[cmd.index("--run-dir") + 1] if "--run-dir" in cmd else cmd[3]).name
+            launched.append((cmd[2], name))
+            self.returncode = 0
+            if cmd[2] == "hero_sumo.train" and name == "hero-s1":
+                self.returncode = 1  # a failed run is not evaluated
+            elif cmd[2] == "hero_sumo.train":
+                (tmp_path / name).mkdir()
+                (tmp_path / name / "eval.json").write_text("{}")
+
+        def poll(self):
+            return self.returncode
+
+    monkeypatch.setattr(compare.subprocess, "Popen", FakeProcess)
+    then = lambda d: compare._eval_commands(d, ["scenarios/bend_heldout.sumocfg"], 5) if compare._complete(d) else []  # noqa: E731
+    compare._run_jobs([(["x.sumocfg"], d) for d in (d0, d1, d2)], parallel=1, then=then)
+    assert launched == [("hero_sumo.train", "hero-s0"), ("hero_sumo.evaluate", "hero-s0"),
+                        ("hero_sumo.train", "hero-s1"), ("hero_sumo.train", "hero-s2"), ("hero_sumo.evaluate", "hero-s2")]
+    (d2 / "eval_bend_heldout.json").write_text("{}")
+    assert compare._eval_commands(d2, ["scenarios/bend_heldout.sumocfg"], 5) == []  # an evaluation held is not run again
+    assert capsys.readouterr().out.count("failed (exit 1)") == 1
+
+
 def test_the_rule_row_on_a_held_out_scenario_is_measured_with_the_series_env(tmp_path, tiny_skills):
     import shutil
 
