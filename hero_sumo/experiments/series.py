@@ -96,10 +96,10 @@ def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete,
             resume = ["--resume"] if (run_dir / "config.json").exists() else []
             yield ["hero_sumo.train", *args, "--run-dir", str(run_dir), "--no-progress", *resume], run_dir.parent / f".{run_dir.name}.log"
 
-    def after(args: list[str]) -> list:
-        return list(then(Path(args[args.index("--run-dir") + 1]))) if then and "--run-dir" in args else []
+    def after(args: list[str]) -> list:  # a training run's follow-ups; theirs (they name no --run-dir): none
+        return list(then(Path(args[args.index("--run-dir") + 1]))) if "--run-dir" in args else []
 
-    _run_commands(commands(), parallel, after)
+    _run_commands(commands(), parallel, after if then else None)
 
 
 _ON_RAY: dict = {"address": None}  # set by ``on_ray``: where _run_commands sends its commands
@@ -285,5 +285,5 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
             if episodes is not None:
                 args += ["--episodes", str(episodes)]
             jobs.append((args, out / f"{algo}-s{seed}"))
-    _run_jobs(jobs, parallel, then=lambda d: _eval_commands(d, eval_on or [], eval_episodes) if _complete(d) else [])
+    _run_jobs(jobs, parallel, then=lambda d: _eval_commands(d, eval_on or [], eval_episodes))
     return [d for _, d in jobs if (d / "eval.json").exists()]

@@ -350,8 +350,8 @@ def test_a_trained_run_is_evaluated_elsewhere_before_the_next_run_starts(tmp_pat
             return self.returncode
 
     monkeypatch.setattr(compare.subprocess, "Popen", FakeProcess)
-    then = lambda d: compare._eval_commands(d, ["scenarios/bend_heldout.sumocfg"], 5) if compare._complete(d) else []  # noqa: E731
-    compare._run_jobs([(["x.sumocfg"], d) for d in (d0, d1, d2)], parallel=1, then=then)
+    compare._run_jobs([(["x.sumocfg"], d) for d in (d0, d1, d2)], parallel=1,
+                      then=lambda d: compare._eval_commands(d, ["scenarios/bend_heldout.sumocfg"], 5))
     assert launched == [("hero_sumo.train", "hero-s0"), ("hero_sumo.evaluate", "hero-s0"),
                         ("hero_sumo.train", "hero-s1"), ("hero_sumo.train", "hero-s2"), ("hero_sumo.evaluate", "hero-s2")]
     (d2 / "eval_bend_heldout.json").write_text("{}")
