@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--select", metavar="TOP,EPISODES",
                    help="the final selection: the TOP best checkpoints by validation and the last one validated "
                         "again on EPISODES fresh episodes, the best there evaluated as best (default 3,100; 0: off)")
+    p.add_argument("--select-from", choices=["start", "handover"],
+                   help="which checkpoints may be chosen as best: any validated one (start), or only those after the "
+                        "curriculum's last scripted partner, once every learner has learned in its role (default: start)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     p.add_argument("--workers", type=int, default=1, help="rollout worker processes for stage 2 (each its own SUMO + Bullet)")
     p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")
@@ -114,6 +117,8 @@ def config_from_args(args):
         if len(select) != 2 or min(select) < 0:
             raise ValueError(f"--select takes TOP,EPISODES (e.g. 3,100) or 0 (off), got {args.select!r}")
         overrides["select_top"], overrides["select_episodes"] = select
+    if args.select_from is not None:
+        overrides["select_from"] = args.select_from
     if args.skills:
         overrides["skills_file"] = str(Path(args.skills).resolve())
     if args.skills_scenario:

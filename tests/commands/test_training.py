@@ -172,6 +172,21 @@ def test_each_algorithm_trains_moves_its_weights_and_evaluates_on_its_smoke_pres
     _weights_moved(run_dir, algo)
 
 
+def test_select_from_handover_never_chooses_a_checkpoint_of_the_scripted_stage(tiny_skills, tmp_path):
+    """merger-first:0.5 scripts the partners in episodes 1-2 of 4: episode 2's validation is logged
+    but is neither a candidate nor best.pt; episode 4's is, and the evaluation reads it."""
+    run_dir = tmp_path / "handover"
+    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(tiny_skills), "--run-dir", str(run_dir),
+                "--curriculum", "merger-first:0.5", "--select-from", "handover", "--no-progress"])
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert json.loads((run_dir / "config.json").read_text())["select_from"] == "handover"
+    assert [int(r["episode"]) for r in _rows(run_dir, "validation.csv") if r["stage"] == "option"] == [2, 4]
+    assert sorted(p.name for p in (run_dir / "checkpoints" / "candidates").iterdir()) == ["ep-000004.pt"]
+    assert json.loads((run_dir / "eval.json").read_text())["checkpoint_episode"] == 4
+    bad = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--select-from", "later", "--run-dir", str(tmp_path / "x")])
+    assert bad.returncode != 0 and "--select-from" in bad.stderr and not (tmp_path / "x").exists()
+
+
 def test_evaluate_on_another_scenario(smoke_run, tmp_path, nets):
     from tests.support.scenarios import write_scenario
 

@@ -98,3 +98,18 @@ def test_selection_episodes_that_would_reuse_the_evaluation_seeds_are_refused():
         make_config(str(MERGE), select_episodes=30_001)
     with pytest.raises(ValueError, match="val_episodes"):
         make_config(str(MERGE), val_episodes=-1)
+
+
+def test_select_from_handover_admits_only_checkpoints_after_the_last_scripted_partner():
+    from hero_sumo.learn.run.curriculum import last_scripted_episode, scripted_share
+    from hero_sumo.learn.run.selection import first_candidate_episode
+
+    cfg = make_config(str(MERGE), episodes=600, curriculum="merger-first:0.25", select_from="handover")
+    assert last_scripted_episode(cfg) == 150 and first_candidate_episode(cfg) == 151  # s_bend_fixed's episode 150 is out
+    gradual = make_config(str(MERGE), episodes=600, curriculum="merger-first:0.25:0.25", select_from="handover")
+    assert scripted_share(gradual, 299) > 0.0 and scripted_share(gradual, 300) == 0.0
+    assert first_candidate_episode(gradual) == 300
+    assert first_candidate_episode(make_config(str(MERGE), episodes=600, curriculum="none", select_from="handover")) == 1
+    assert first_candidate_episode(make_config(str(MERGE), episodes=600, curriculum="merger-first:0.25")) == 1  # start
+    with pytest.raises(ValueError, match="select_from must be one of start, handover"):
+        make_config(str(MERGE), select_from="after")

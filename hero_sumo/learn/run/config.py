@@ -21,6 +21,7 @@ from hero_sumo.learn.skills import SACConfig
 VAL_SEED0 = 50_000  # validation episodes (checkpoint selection)
 EVAL_SEED0 = 100_000  # evaluation episodes (eval.json): never used for training or selection
 SELECT_SEED0 = 70_000  # the final selection's second validation of the best few (learn/run/selection.py)
+SELECT_FROM = ("start", "handover")  # TrainConfig.select_from
 SKILL_VAL_SEED0 = 20_000
 
 
@@ -44,6 +45,10 @@ class TrainConfig:
     # best.pt is the best periodic validation, as before 0.3.2)
     select_top: int = 3
     select_episodes: int = 100
+    # which checkpoints may become best.pt: "start" (any validated one) or "handover" (only those taken
+    # after the curriculum's last episode with a scripted partner, once every learner has learned in
+    # its role; learn/run/curriculum.py last_scripted_episode)
+    select_from: str = "start"
     warm_start_episodes: int = 0  # episodes of the rule policy that warm-start stage 2 (0: from scratch)
     warm_start_updates: int = 500  # cross-entropy updates of the actors on them
     warm_start_critic_updates: int = 1000  # then critic-only updates on their transitions, before RL moves the actors
@@ -83,6 +88,8 @@ class TrainConfig:
         if getattr(learner_config(self), "share", "none") == "roles" and self.env.get("observe_role") is not True:
             raise ValueError(f"{self.algo} reads each robot's role from its s_h: add --env observe_role=true")
         self.explore_floor = list(check_floor(self.explore_floor))
+        if self.select_from not in SELECT_FROM:
+            raise ValueError(f"select_from must be one of {', '.join(SELECT_FROM)}, got {self.select_from!r}")
         for name, n, room in (("val_episodes", self.val_episodes, SELECT_SEED0 - VAL_SEED0),
                               ("select_episodes", self.select_episodes, EVAL_SEED0 - SELECT_SEED0)):
             if not 0 <= n <= room:  # more would reuse the next range's seeds (selection's or evaluation's)

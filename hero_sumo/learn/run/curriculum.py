@@ -93,6 +93,12 @@ def scripted_share(cfg, episode: int) -> float:
     return max(0.0, 1.0 - (episode - first * cfg.episodes) / (handover * cfg.episodes))
 
 
+def last_scripted_episode(cfg) -> int:
+    """The last stage-2 episode in which the rule policy may drive a partner (0: none ever is):
+    after it every learner learns in its role."""
+    return max((e for e in range(1, cfg.episodes + 1) if scripted_share(cfg, e) > 0.0), default=0)
+
+
 def episode_plan(cfg, episode: int) -> EpisodePlan:
     """The plan of stage-2 episode ``episode`` (1-based) of a run of ``cfg.episodes``."""
     start, end, frac = check_floor(cfg.explore_floor)

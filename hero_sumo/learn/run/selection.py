@@ -22,6 +22,16 @@ from hero_sumo.learn.run.runlog import validation_row
 from hero_sumo.learn.run.threads import beside
 
 
+def first_candidate_episode(cfg: TrainConfig) -> int:
+    """The first episode whose checkpoint may become best.pt. ``select_from="handover"``: the first
+    after the curriculum's scripted partners, so that the chosen policy is one that every learner has
+    trained in its role (in ``results/s_bend_fixed`` three of five chosen checkpoints were the
+    handover's own, whose partners' networks had not yet learned); ``"start"``: any."""
+    from hero_sumo.learn.run.curriculum import last_scripted_episode
+
+    return last_scripted_episode(cfg) + 1 if cfg.select_from == "handover" else 1
+
+
 def checkpoint_score(val: dict) -> float:
     """What selection maximises: success, minus the failures (collisions and leaving the road alike;
     before 0.3 only collisions counted, and a policy driving off the road in 90% of the episodes
@@ -121,6 +131,7 @@ def select_best(run_dir: Path, cfg: TrainConfig, skills_path: Path, log=None) ->
     atomic_save({"algo": states[i]["algo"], "episode": chosen["episode"], "best": chosen["score"],
                  "selected_from": chosen["checkpoint"], "learner": states[i]["learner"]}, ckpts / "best.pt")
     record = {"episodes": cfg.select_episodes, "seeds": [SELECT_SEED0, SELECT_SEED0 + cfg.select_episodes - 1],
+              "select_from": cfg.select_from, "first_candidate_episode": first_candidate_episode(cfg),
               "chosen_episode": chosen["episode"], "candidates": rows}
     atomic_json(record, Path(run_dir) / "selection.json")
     if log is not None:
@@ -129,4 +140,4 @@ def select_best(run_dir: Path, cfg: TrainConfig, skills_path: Path, log=None) ->
     return record
 
 
-__all__ = ["Candidates", "checkpoint_score", "select_best"]
+__all__ = ["Candidates", "checkpoint_score", "first_candidate_episode", "select_best"]

@@ -60,7 +60,7 @@ from hero_sumo.learn.run.config import (
 from hero_sumo.learn.run.curriculum import episode_plan
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
 from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows, validation_row
-from hero_sumo.learn.run.selection import Candidates, select_best
+from hero_sumo.learn.run.selection import Candidates, first_candidate_episode, select_best
 from hero_sumo.learn.run.selection import checkpoint_score as _score
 from hero_sumo.learn.run.threads import beside, one_thread
 from hero_sumo.learn.run.validation import InlineValidation, ValidationWorker
@@ -173,14 +173,16 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
 
         candidates = Candidates(ckpt_dir, cfg.select_top)
         candidates.retain(validated)
+        first_candidate = first_candidate_episode(cfg)
 
         def take_validations(results):
             nonlocal best
             for ep, val, weights in results:
                 score = _score(val)
                 state = safe_load(io.BytesIO(weights))
-                candidates.offer(ep, score, _checkpoint(cfg, state, ep, score))
-                if score > best:
+                if ep >= first_candidate:  # validated and logged either way
+                    candidates.offer(ep, score, _checkpoint(cfg, state, ep, score))
+                if ep >= first_candidate and score > best:
                     best = score
                     atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "best.pt")
                 validated.add(ep)
