@@ -15,7 +15,7 @@ from hero_sumo.sim.scenario import Scenario, ScenarioError
 
 def build_parser() -> argparse.ArgumentParser:
     from hero_sumo.learn.algos import ALGOS
-    from hero_sumo.learn.run.config import PRESETS
+    from hero_sumo.learn.run.config import PRESETS, SELECT_FROM
 
     p = argparse.ArgumentParser(prog="python -m hero_sumo.train", description=__doc__,
                                 formatter_class=HelpFormatter)
@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--select", metavar="TOP,EPISODES",
                    help="the final selection: the TOP best checkpoints by validation and the last one validated "
                         "again on EPISODES fresh episodes, the best there evaluated as best (default 3,100; 0: off)")
-    p.add_argument("--select-from", choices=["start", "handover"],
+    p.add_argument("--select-from", choices=list(SELECT_FROM),
                    help="which checkpoints may be chosen as best: any validated one (start), or only those after the "
                         "curriculum's last scripted partner, once every learner has learned in its role (default: start)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")

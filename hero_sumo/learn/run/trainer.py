@@ -182,9 +182,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
                 state = safe_load(io.BytesIO(weights))
                 if ep >= first_candidate:  # validated and logged either way
                     candidates.offer(ep, score, _checkpoint(cfg, state, ep, score))
-                if ep >= first_candidate and score > best:
-                    best = score
-                    atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "best.pt")
+                    if score > best:
+                        best = score
+                        atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "best.pt")
                 validated.add(ep)
                 log.val_row(validation_row("option", ep, val, score, best, time_s=time.perf_counter() - t0))
 
