@@ -17,6 +17,7 @@ from pathlib import Path
 
 from hero_sumo.learn.checkpoints import atomic_json, atomic_save, safe_load
 from hero_sumo.learn.run.config import SELECT_SEED0, TrainConfig
+from hero_sumo.learn.run.curriculum import last_scripted_episode
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env
 from hero_sumo.learn.run.runlog import validation_row
 from hero_sumo.learn.run.threads import beside
@@ -27,8 +28,6 @@ def first_candidate_episode(cfg: TrainConfig) -> int:
     after the curriculum's scripted partners, so that the chosen policy is one that every learner has
     trained in its role (in ``results/s_bend_fixed`` three of five chosen checkpoints were the
     handover's own, whose partners' networks had not yet learned); ``"start"``: any."""
-    from hero_sumo.learn.run.curriculum import last_scripted_episode
-
     return last_scripted_episode(cfg) + 1 if cfg.select_from == "handover" else 1
 
 
