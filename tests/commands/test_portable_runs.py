@@ -105,3 +105,18 @@ def test_every_committed_run_since_0_3_keeps_the_weights_its_evaluation_read():
     unweighted = {d.relative_to(ROOT / "results").parts[0] for d in runs if d not in weighted}
     assert unweighted <= WITHOUT_WEIGHTS, f"runs without checkpoints/policy.pt: {sorted(unweighted - WITHOUT_WEIGHTS)}"
     assert len(weighted) >= 40  # merge_ablation, merge_traffic_v03, ... and every seed 0
+
+
+def test_results_readme_names_exactly_the_series_trained_before_0_3():
+    """results/README.md's "Two protocols" paragraph lists the series whose runs carry no curriculum
+    in config.json (trained before 0.3); every later series has it in every run."""
+    import re
+
+    text = (ROOT / "results" / "README.md").read_text()
+    paragraph = text[text.index("**Two protocols.**"):text.index("were trained before 0.3")]
+    listed = set(re.findall(r"`([a-z0-9_]+)/`", paragraph))
+    configs = [c for c in (ROOT / "results").rglob("config.json") if "checkpoints" not in c.parts]
+    series = {c.relative_to(ROOT / "results").parts[0] for c in configs}
+    old = {c.relative_to(ROOT / "results").parts[0] for c in configs if "curriculum" not in json.loads(c.read_text())}
+    assert old - {"benchmarks"} <= listed, f"series before 0.3 missing from results/README.md: {sorted(old - listed)}"
+    assert not (listed & series) - old, f"listed as before 0.3 but trained with a curriculum: {sorted((listed & series) - old)}"
