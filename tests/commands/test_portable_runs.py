@@ -3,6 +3,7 @@ names its scenario and skills relative to itself (older runs: relative to where 
 absolute), and evaluate finds them, or says exactly what to pass."""
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -110,13 +111,11 @@ def test_every_committed_run_since_0_3_keeps_the_weights_its_evaluation_read():
 def test_results_readme_names_exactly_the_series_trained_before_0_3():
     """results/README.md's "Two protocols" paragraph lists the series whose runs carry no curriculum
     in config.json (trained before 0.3); every later series has it in every run."""
-    import re
-
     text = (ROOT / "results" / "README.md").read_text()
     paragraph = text[text.index("**Two protocols.**"):text.index("were trained before 0.3")]
     listed = set(re.findall(r"`([a-z0-9_]+)/`", paragraph))
-    configs = [c for c in (ROOT / "results").rglob("config.json") if "checkpoints" not in c.parts]
-    series = {c.relative_to(ROOT / "results").parts[0] for c in configs}
-    old = {c.relative_to(ROOT / "results").parts[0] for c in configs if "curriculum" not in json.loads(c.read_text())}
+    configs = {c: c.relative_to(ROOT / "results").parts[0] for c in (ROOT / "results").rglob("config.json")}
+    series = set(configs.values())
+    old = {name for c, name in configs.items() if "curriculum" not in json.loads(c.read_text())}
     assert old - {"benchmarks"} <= listed, f"series before 0.3 missing from results/README.md: {sorted(old - listed)}"
     assert not (listed & series) - old, f"listed as before 0.3 but trained with a curriculum: {sorted((listed & series) - old)}"
