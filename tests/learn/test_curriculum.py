@@ -186,3 +186,36 @@ def test_checkpoint_selection_counts_leaving_the_road_as_a_failure_as_a_collisio
     late = {"success_rate": 0.05, "collision_rate": 0.05, "off_road_rate": 0.90, "mean_episode_reward": -1.2}
     assert _score(early) > _score(late)
     assert _score({**late, "off_road_rate": 0.0}) == pytest.approx(0.0 - 1.2e-3)
+
+
+def _teacher_margin(conservative: float, demos: bool = True, updates: int = 200) -> float:
+    """A replay where the teacher took option 0 everywhere (return 0.5, the episode ends): the mean
+    margin Q(s, 0) - max_{o != 0} Q(s, o) after ``updates`` critic-fitting updates."""
+    torch.manual_seed(0)
+    agents, d = ["a", "b"], 6
+    learner = Hero(agents, d, HeroConfig(batch_size=32, learning_starts=8, conservative=conservative), seed=0)
+    rng = np.random.default_rng(0)
+    for a in agents:
+        for _ in range(64):
+            obs = rng.random(d)
+            learner.buffer.add(a, obs=obs, option=0, others=np.eye(4)[rng.integers(4)], ret=0.5,
+                               next_obs=rng.random(d), next_others=np.eye(4)[rng.integers(4)], k=1.0, done=1.0)
+            if demos:
+                learner.store_demo(a, obs, 0)
+    learner.fit_critic(updates)
+    b = learner.buffer.sample(64, learner.rng)
+    with torch.no_grad():
+        q = learner.critic(learner.critic_input(b), b["others"])
+    return (q[..., 0] - q[..., 1:].max(-1).values).mean().item()
+
+
+def test_the_conservative_term_keeps_the_options_the_teacher_did_not_take_below_its_own():
+    plain, conservative = _teacher_margin(0.0), _teacher_margin(1.0)
+    assert conservative > 0.5 and conservative > plain + 0.3
+    # without demonstrations (no warm start) the term does nothing
+    assert _teacher_margin(1.0, demos=False) == pytest.approx(_teacher_margin(0.0, demos=False))
+    learner = Hero(["a", "b"], 4, HeroConfig(conservative=2.0, bc_fade=0.5), seed=0)
+    learner.budget_episodes, learner.episodes = 100, 25
+    assert learner.conservative_weight() == pytest.approx(1.0)  # it falls with the teacher term
+    with pytest.raises(ValueError, match="conservative must be"):
+        HeroConfig(conservative=-1.0)

@@ -118,6 +118,11 @@ class HeroConfig:
     # falling linearly from bc_weight to 0 over bc_fade of the run (no effect without demonstrations)
     bc_weight: float = 1.0
     bc_fade: float = 0.5
+    # warm start: α of a conservative term in the critic loss (CQL(H), Kumar et al. 2020),
+    # α (logsumexp_o Q(s, o, o_-i) - Q(s, o_data, o_-i)) over the replay's rows, so that the critic
+    # fitted to the teacher's transitions does not overrate the options the teacher did not take; α
+    # falls with the teacher term (bc_fade); 0: none, the default (no effect without demonstrations)
+    conservative: float = 0.0
 
     def __post_init__(self):
         if self.others_at_next not in ("last_seen", "running"):
@@ -130,6 +135,8 @@ class HeroConfig:
             raise ValueError(f"share must be 'none' (the paper's), 'robots' or 'roles', got {self.share!r}")
         if self.share != "none" and self.target == "expectation":
             raise ValueError("target='expectation' needs per-robot critics; use share='none' or the paper's target='probabilities'")
+        if self.conservative < 0:
+            raise ValueError(f"conservative must be >= 0 (0: no conservative term), got {self.conservative!r}")
         if self.share == "roles" and self.critic_obs != "own":
             raise ValueError("share='roles' reads the role from the robot's own s_h: it needs critic_obs='own'")
 
@@ -388,8 +395,15 @@ class Hero(Learner):
         q_all = self.critic(self.critic_input(t), t["others"])
         q = q_all.gather(-1, t["option"].long()[..., None]).squeeze(-1)
         critic_loss = ((q - y) ** 2).mean(1)  # (n,)
+        has_demos = torch.from_numpy(self.demos.size > 0)
+        cql_w = self.conservative_weight()
+        loss = critic_loss
+        if cql_w > 0 and has_demos.any():  # the conservative term of a warm start (CQL(H))
+            gap = (torch.logsumexp(q_all, -1) - q).mean(1)  # (n,)
+            loss = critic_loss + cql_w * gap * has_demos.float()
+            out["cql_gap"] = gap[active & has_demos].mean().item() if (active & has_demos).any() else 0.0
         self.critic_opt.zero_grad(set_to_none=True)
-        self.total(critic_loss, on).backward()
+        self.total(loss, on).backward()
         clip_grad_norm_per_member_(self.critic.parameters(), cfg.grad_clip)
         self.critic_opt.step(self.members(active, t["obs"]))
         polyak_update(self.critic, self.critic_target, cfg.tau, self.members(active, t["obs"]))
@@ -401,7 +415,7 @@ class Hero(Learner):
         q_det = q_all.detach()
         entropy = -(pi * torch.log(pi + 1e-8)).sum(-1).mean(1)
         actor_loss = -(pi * q_det).sum(-1).mean(1) - cfg.entropy_coef * entropy
-        bc_w, has_demos = self.bc_weight(), torch.from_numpy(self.demos.size > 0)
+        bc_w = self.bc_weight()
         if bc_w > 0 and has_demos.any():
             d = self.demos.sample(min(cfg.batch_size, 256), self.rng)
             logp_d = torch.log(self.policy(d["obs"]) + 1e-8)
@@ -435,6 +449,10 @@ class Hero(Learner):
     def bc_weight(self) -> float:
         """The weight of the cross-entropy to the teacher in the actor loss after a warm start."""
         return self.decayed(self.cfg.bc_weight, 0.0, self.cfg.bc_fade)
+
+    def conservative_weight(self) -> float:
+        """α of the critic's conservative term after a warm start, falling with the teacher term."""
+        return self.decayed(self.cfg.conservative, 0.0, self.cfg.bc_fade)
 
     def fit_critic(self, updates: int) -> float:
         """A warm start's policy evaluation: ``updates`` critic-only updates on the replay (the
