@@ -118,14 +118,15 @@ def _learner_curve(args) -> int:
     """Stage 2 of ``args.learner`` through the rollout workers: the resident memory of this process
     (the learner and its updates) plus every worker's (SUMO, Bullet, the skills, the weights it
     restores each episode)."""
-    from hero_sumo.learn.run.config import make_config
+    from hero_sumo.learn.run.config import learner_fields, make_config
     from hero_sumo.learn.run.rollout import make_learner, option_env
     from hero_sumo.learn.run.workers import RolloutCollector
     from hero_sumo.learn.skills import load_skills
 
     cfg = make_config(args.scenario, algo=args.learner, episodes=args.episodes, skills_file=args.skills,
                       workers=args.workers, env={"camera_size": 32, "time_limit": args.time_limit},
-                      learner={"buffer_size": 128, "batch_size": 64, "learning_starts": 32, "batch_episodes": 2})
+                      learner={k: v for k, v in {"buffer_size": 128, "batch_size": 64, "learning_starts": 32,
+                                                 "batch_episodes": 2}.items() if k in learner_fields(args.learner)})
     probe = option_env(None, load_skills(args.skills), cfg, seed=0)
     learner = make_learner(cfg, probe)
     probe.close()

@@ -19,3 +19,18 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         if action.option_strings or action.nargs in (argparse.OPTIONAL, argparse.ZERO_OR_MORE):
             return f"{text} (default: %(default)s)" if text else "(default: %(default)s)"
         return text
+
+
+def did_you_mean(name: str, valid) -> str:
+    """`` (did you mean X?)`` for the closest of ``valid`` to a mistyped ``name``, else ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name), [str(v) for v in valid], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def unknown_names(unknown, valid, what: str) -> str:
+    """One line for names that are not among ``valid``: each with its nearest valid name, then
+    the valid ones."""
+    named = ", ".join(f"{u}{did_you_mean(u, valid)}" for u in sorted(unknown))
+    return f"unknown {what} {named}; valid: {', '.join(sorted(valid))}"

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from hero_sumo._cli import HelpFormatter
+from hero_sumo.rundir import RunDir
 from hero_sumo.sim.sensors.lidar import CASTS
 
 DEFAULT_SCENARIO = "merge"  # the shipped scenario of that name
@@ -99,7 +100,7 @@ def run(scenario=DEFAULT_SCENARIO, steps: int = 300, seed: int = 0, camera: int 
     }
 
 
-DEFAULT_SKILLS = Path(__file__).resolve().parents[1] / "results" / "merge" / "skills" / "set-0" / "skills.pt"  # in a checkout
+DEFAULT_SKILLS = RunDir(Path(__file__).resolve().parents[1] / "results" / "merge" / "skills" / "set-0").skills  # in a checkout
 
 
 def train_bench(scenario=DEFAULT_SCENARIO, algo: str = "hero", episodes: int = 30, warmup: int = 20, workers: int = 1,

@@ -13,7 +13,7 @@ Writes summary.json, table.md, comparison.png (IQM with intervals, per-seed dots
 and curves.png. ``--train`` trains the sets of skills (stage-2 seed s uses skills s mod
 --skill-sets), then every (method, seed) run with the values ``--tune`` chose (tuning.json),
 skipping runs already complete in --out, so it can be stopped and restarted. ``--tune`` runs the
-same small grid for every method on tuning seeds that are never reported (see ``TUNING``).
+same small grid for every method on tuning seeds that are never reported (each method's ``tuning``).
 ``--across`` puts the summaries of several comparisons (one per scenario) into one table; a column
 ``NAME=DIR,DIR...`` gathers the methods of several comparisons of one scenario (a method in more
 than one is taken from the first that has it, the rule policy's row too)."""
@@ -25,13 +25,15 @@ import json
 import sys
 from pathlib import Path
 
+from hero_sumo import rundir
 from hero_sumo._cli import HelpFormatter
 from hero_sumo.analysis.report import across_markers, replace_block, update_readme
-from hero_sumo.analysis.runs import METHODS, load_summaries
+from hero_sumo.analysis.runs import load_summaries, methods
 from hero_sumo.analysis.summary import write
 from hero_sumo.analysis.tables import across_table, table
 from hero_sumo.experiments.series import SeriesMismatch, evaluate_elsewhere, train_all
 from hero_sumo.experiments.tuning import tune
+from hero_sumo.rundir import RunDir
 
 
 def main(argv=None) -> int:
@@ -44,7 +46,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=10, help="with --train: reporting seeds 0..N-1")
     p.add_argument("--tuning-seeds", type=int, default=1, help="with --tune: seeds per setting (tuning seeds, never reported)")
     p.add_argument("--skill-sets", type=int, default=3, help="independently trained sets of skills (run s uses set s mod N)")
-    p.add_argument("--algos", nargs="+", default=METHODS, help="the methods of --train / --tune")
+    p.add_argument("--algos", nargs="+", default=methods(), help="the methods of --train / --tune")
     p.add_argument("--parallel", type=int, default=2, help="runs at a time (with --ray local: the local Ray's CPUs)")
     p.add_argument("--ray", metavar="ADDRESS", help="run every command of --train / --tune / --eval-on as a Ray task of one "
                                                     "CPU: a cluster address, auto, or local (needs .[ray]; the nodes must "
@@ -74,12 +76,13 @@ def main(argv=None) -> int:
 
 
 def _run(args) -> int:
-    from hero_sumo.learn.algos import ALGOS
+    from hero_sumo._cli import unknown_names
+    from hero_sumo.learn.registry import algos
     from hero_sumo.sim.scenario import Scenario, ScenarioError
 
-    unknown = [a for a in args.algos if a not in ALGOS]
+    unknown = [a for a in args.algos if a not in algos()]
     if unknown:
-        print(f"error: unknown method(s) {', '.join(unknown)}; choose from {', '.join(sorted(ALGOS))}", file=sys.stderr)
+        print(f"error: {unknown_names(unknown, algos(), 'method(s)')}", file=sys.stderr)
         return 2
     if args.across:
         try:
@@ -110,9 +113,9 @@ def _run(args) -> int:
             return 2
     if args.tune and not args.train and not args.runs:
         return 0
-    bad = [d for d in runs if not ((d / "config.json").exists() and (d / "eval.json").exists())]
+    bad = [d for d in runs if not RunDir(d).is_complete()]
     if bad or not runs:
-        print(f"error: not complete run directories (config.json + eval.json): {', '.join(map(str, bad)) or 'none given'}",
+        print(f"error: not complete run directories ({rundir.CONFIG} + {rundir.EVAL}): {', '.join(map(str, bad)) or 'none given'}",
               file=sys.stderr)
         return 2
     if args.eval_on:

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 from hero_sumo._cli import HelpFormatter
+from hero_sumo.rundir import atomic_json, eval_name
 from hero_sumo.sim.scenario import Scenario, ScenarioError
 
 
@@ -32,19 +32,16 @@ def format_table(rows: dict[str, dict]) -> str:
 def _write_result(run_dir: Path, result: dict, args) -> Path:
     """eval.json (or its variant) atomically; an existing file over another number of episodes
     is kept and the result goes to <name>_<N>ep.json."""
-    stem = {"best": "eval", "last": "eval_last"}.get(args.checkpoint) or f"eval_{Path(args.checkpoint).stem}"
-    name = f"{stem}.json" if not args.scenario else f"{stem}_{Path(args.scenario).stem}.json"
+    name = eval_name(args.checkpoint, args.scenario)
     path = run_dir / name
     if path.exists():
         prev = json.loads(path.read_text())
         if prev.get("episodes") not in (None, result["episodes"]):
-            path = path.with_name(f"{path.stem}_{result['episodes']}ep.json")
+            path = run_dir / eval_name(args.checkpoint, args.scenario, result["episodes"])
             print(f"{run_dir / name} holds {prev['episodes']} episodes and is kept", file=sys.stderr)
         elif "timings" in prev:
             result["timings"] = prev["timings"]  # the training's wall times stay with the run
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    os.replace(tmp, path)
+    atomic_json(result, path)
     print(f"written: {path}")
     return path
 
@@ -64,8 +61,8 @@ def main(argv=None) -> int:
     from hero_sumo.envs.render import check_video_path
     from hero_sumo.learn.checkpoints import CorruptCheckpoint, checkpoint_file, safe_load
     from hero_sumo.learn.run.config import EVAL_SEED0, load_run_config
+    from hero_sumo.learn.run.evaluation import evaluate_run, load_policy, run_skills, trained_agents
     from hero_sumo.learn.run.threads import one_thread
-    from hero_sumo.learn.run.trainer import evaluate_run, load_policy, run_skills, trained_agents
     from hero_sumo.learn.skills import load_skills
 
     one_thread()
@@ -96,11 +93,10 @@ def main(argv=None) -> int:
         _write_result(run_dir, result, args)
     rows = {f"{result['algo']} ({result['checkpoint']})": result} if result is not None else {}
     if args.rule and result is not None:
-        from hero_sumo.learn.run.trainer import evaluate_rule_policy
+        from hero_sumo.learn.run.evaluation import evaluate_rule_policy
 
         rule = evaluate_rule_policy(run_dir, episodes=args.episodes, scenario=args.scenario, cfg=cfg, skills_agent=skills)
-        rname = "eval_rule.json" if not args.scenario else f"eval_rule_{Path(args.scenario).stem}.json"
-        (run_dir / rname).write_text(json.dumps(rule, indent=2))
+        atomic_json(rule, run_dir / eval_name("rule", args.scenario))
         rows["rule policy (same skills)"] = rule
     if rows:
         print(format_table(rows))

@@ -1,6 +1,9 @@
-"""python -m hero_sumo.train SCENARIO [--algo hero] [--preset smoke|default|paper] ...
+"""hero-sumo train SCENARIO [--algo hero] [--preset smoke|default|paper] ...
+hero-sumo train --config FILE [SCENARIO] [flags]
 
-Runs both stages (skills, then the high level), or stage 2 only when --skills is given."""
+Runs both stages (skills, then the high level), or stage 2 only when --skills is given. A config
+file (TOML, or a run's config.json, which trains that run again bit for bit) gives any option; the
+flags given beside it override it."""
 
 from __future__ import annotations
 
@@ -14,18 +17,23 @@ from hero_sumo.sim.scenario import Scenario, ScenarioError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hero_sumo.learn.algos import ALGOS
+    from hero_sumo.learn.registry import algos
     from hero_sumo.learn.run.config import PRESETS, SELECT_FROM
 
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.train", description=__doc__,
+    p = argparse.ArgumentParser(prog="hero-sumo train", description=__doc__,
                                 formatter_class=HelpFormatter)
-    p.add_argument("scenario", help="a SUMO .sumocfg (e.g. scenarios/merge.sumocfg), or a shipped scenario's name (e.g. merge)")
-    p.add_argument("--algo", default="hero", choices=sorted(ALGOS), help="the stage-2 learner")
-    p.add_argument("--preset", default="default", choices=list(PRESETS),
+    p.add_argument("scenario", nargs="?",
+                   help="a SUMO .sumocfg (e.g. scenarios/merge.sumocfg), or a shipped scenario's name (e.g. merge); "
+                        "optional with --config")
+    p.add_argument("--config", metavar="FILE",
+                   help="a config file: TOML (TrainConfig's fields; tables [learner], [env], [sac], [skills_env]) or a "
+                        "run's config.json; the other flags override it")
+    p.add_argument("--algo", metavar="{" + ",".join(algos()) + "}", help="the stage-2 learner (default: hero)")
+    p.add_argument("--preset", choices=list(PRESETS),
                    help="smoke: under a minute, for tests; default: 10-15 min on 2 cores; paper: 14,000 episodes as in the "
-                        "paper (default: %(default)s)")
+                        "paper (default: default)")
     p.add_argument("--episodes", type=int, help="stage-2 episodes (overrides the preset)")
-    p.add_argument("--seed", type=int, default=0, help="the run's seed: one seed, one trajectory")
+    p.add_argument("--seed", type=int, help="the run's seed: one seed, one trajectory (default: 0)")
     p.add_argument("--eval-episodes", type=int, help="greedy evaluation episodes after training (0: none, e.g. tuning runs)")
     p.add_argument("--run-dir", help="default: runs/<scenario>-<algo>-<preset>-s<seed>")
     p.add_argument("--skills", help="a skills.pt from an earlier run: skip stage 1")
@@ -49,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which checkpoints may be chosen as best: any validated one (start), or only those after the "
                         "curriculum's last scripted partner, once every learner has learned in its role (default: start)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
-    p.add_argument("--workers", type=int, default=1, help="rollout worker processes for stage 2 (each its own SUMO + Bullet)")
+    p.add_argument("--workers", type=int, help="rollout worker processes for stage 2 (each its own SUMO + Bullet; default: 1)")
     p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="an env option (EnvConfig), e.g. --env observe_others=true; repeatable")
@@ -71,7 +79,21 @@ def config_from_args(args):
     ScenarioError, FileNotFoundError or ValueError with the fix, before anything is written."""
     from hero_sumo.envs import make_config as env_config
     from hero_sumo.learn.run.config import learner_config, make_config
+    from hero_sumo.learn.run.config_file import read_config_file
 
+    base = read_config_file(args.config, algo=args.algo) if args.config else {}
+    if args.scenario is None:
+        if "scenario" not in base:
+            raise ValueError("name a SCENARIO (a .sumocfg or a shipped scenario's name), or a --config file that names one")
+        args.scenario = base["scenario"]
+    base.pop("scenario", None)
+    preset = args.preset or base.pop("preset", "default")
+    base.pop("preset", None)
+    args.mix = args.mix or base.pop("mix", [])
+    base.pop("mix", None)
+    if args.skills is None and base.get("skills_file"):
+        args.skills = base.pop("skills_file")
+    base.pop("skills_file", None)
     first = Scenario.load(args.scenario)
     for other in args.mix:
         sc = Scenario.load(other)
@@ -84,7 +106,10 @@ def config_from_args(args):
         raise ValueError("--skills-only trains new skills; it takes no --skills")
     if args.skills and not Path(args.skills).is_file():
         raise FileNotFoundError(f"{args.skills}: skills file not found (it is a run's skills.pt)")
-    overrides = {"algo": args.algo, "seed": args.seed, "workers": args.workers, "ray": args.ray, "mix": list(args.mix)}
+    overrides = {**base, "mix": list(args.mix)}
+    for key in ("algo", "seed", "workers", "ray"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
     if args.episodes is not None:
         overrides["episodes"] = args.episodes
     if args.eval_episodes is not None:
@@ -133,25 +158,22 @@ def config_from_args(args):
         except TypeError as exc:  # an unknown env option
             raise ValueError(str(exc)) from None
     if env_opts:
-        overrides["env"] = {"camera_size": 32, **env_opts}
+        overrides["env"] = {**base.get("env", {}), **env_opts}
     if skills_env:
         if args.skills:
             raise ValueError("--skills-env shapes stage 1, which --skills skips; drop one of them")
-        overrides["skills_env"] = skills_env
+        overrides["skills_env"] = {**base.get("skills_env", {}), **skills_env}
     if learner_opts:
-        overrides["learner"] = learner_opts
+        overrides["learner"] = {**base.get("learner", {}), **learner_opts}
     if args.sac:
         from hero_sumo.learn.skills import SACConfig
 
         if args.skills:
             raise ValueError("--sac shapes stage 1, which --skills skips; drop one of them")
-        overrides["sac"] = typed_options("sac", parse_assignments(args.sac, "sac"), SACConfig)
+        overrides["sac"] = {**base.get("sac", {}), **typed_options("sac", parse_assignments(args.sac, "sac"), SACConfig)}
         SACConfig(**overrides["sac"])  # its own checks (lane_cue)
-    cfg = make_config(args.scenario, args.preset, **overrides)
-    unknown = sorted(set(learner_opts) - set(vars(learner_config(cfg))))
-    if unknown:
-        valid = ", ".join(sorted(vars(learner_config(cfg))))
-        raise ValueError(f"{args.algo} has no option(s) {', '.join(unknown)}; valid: {valid}")
+    cfg = make_config(args.scenario, preset, **overrides)
+    learner_config(cfg)  # an option the algorithm does not have: a ValueError with the nearest one
     return cfg
 
 
@@ -166,7 +188,7 @@ def main(argv=None) -> int:
     except (ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    run_dir = args.run_dir or f"runs/{Path(args.scenario).stem}-{args.algo}-{args.preset}-s{args.seed}"
+    run_dir = args.run_dir or f"runs/{Path(cfg.scenario).stem}-{cfg.algo}-{cfg.preset}-s{cfg.seed}"
     try:
         result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress, skills_only=args.skills_only)
     except (ScenarioError, FileNotFoundError, FileExistsError, CorruptCheckpoint) as exc:

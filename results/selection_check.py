@@ -12,8 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+from hero_sumo.learn.run.evaluation import evaluate_run
 from hero_sumo.learn.run.threads import one_thread
-from hero_sumo.learn.run.trainer import evaluate_run
 
 
 def _success(run: Path, name: str) -> float:

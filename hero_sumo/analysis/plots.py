@@ -10,6 +10,7 @@ import numpy as np
 
 from hero_sumo.analysis.runs import ordered
 from hero_sumo.analysis.stats import RATES, REPS, seeded
+from hero_sumo.rundir import RunDir
 
 LABELS = {"success_rate": "success", "collision_rate": "collision", "off_road_rate": "off road",
           "mean_speed": "mean speed (m/s)", "mean_episode_reward": "episode reward"}
@@ -61,7 +62,7 @@ def plots(summary: dict, out: Path) -> None:
     for i, a in enumerate(algos):
         curves = []
         for d in summary["algos"][a]["runs"]:
-            with open(Path(d) / "metrics.csv", newline="") as fh:
+            with open(RunDir(d).metrics, newline="") as fh:
                 rows = [r for r in csv.DictReader(fh) if r["stage"] == "option"]
             v = np.array([r["success"] == "True" for r in rows], float)
             if len(v) >= 25:

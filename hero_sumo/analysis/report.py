@@ -3,10 +3,10 @@ written atomically."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from hero_sumo.analysis.tables import table
+from hero_sumo.rundir import atomic_text
 
 README_BEGIN = "<!-- results table: written by python -m hero_sumo.compare --readme; do not edit by hand -->"
 README_END = "<!-- end of results table -->"
@@ -16,12 +16,6 @@ def across_markers(block: str = "scenarios") -> tuple[str, str]:
     """The lines around the table ``compare --across --readme --block BLOCK`` owns."""
     return (f"<!-- {block} table: written by python -m hero_sumo.compare --across --readme; do not edit by hand -->",
             f"<!-- end of {block} table -->")
-
-
-def atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def replace_block(path: Path, begin: str, end: str, body: str, what: str) -> None:

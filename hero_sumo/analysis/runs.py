@@ -7,13 +7,25 @@ import json
 import math
 from pathlib import Path
 
-METHODS = ["hero", "hero-noom", "hero-noom-actor", "hero-noom-target", "idqn", "coma", "maddpg", "maac", "mappo"]
-VARIANTS = ["hero-central", "hero-shared", "hero-roles"]  # trained by name (--algos), not in a series by default
-ALGO_ORDER = [*METHODS, *VARIANTS, "rule"]
+from hero_sumo.learn.registry import algos, series_methods
+from hero_sumo.rundir import LEGACY_DEFAULTS, RunDir
+
+
+def methods() -> list[str]:
+    """The methods a series trains unless told otherwise (the registry's, variants left out)."""
+    return series_methods()
+
+
+def algo_order() -> list[str]:
+    """The report's order: the registry's (HERO and its ablations, the baselines, the variants),
+    then the rule policy."""
+    return [*algos(), "rule"]
 
 
 def tuning_family(algo: str) -> str:
-    return "hero" if algo.startswith("hero") else algo
+    """The method whose tuned values ``algo`` takes (HERO's ablations and variants take HERO's)."""
+    found = algos().get(algo)
+    return found.tuning_family if found is not None else algo
 
 
 def tuning_name(fam: str, values: dict) -> str:
@@ -22,11 +34,8 @@ def tuning_name(fam: str, values: dict) -> str:
 
 
 def run_config(run_dir: Path) -> dict:
-    """A run's config.json ({} where it is missing or unreadable)."""
-    try:
-        return json.loads((run_dir / "config.json").read_text())
-    except (OSError, ValueError):
-        return {}
+    """A run's config.json ({} where it is missing or unreadable), old runs' fields as they trained."""
+    return RunDir(run_dir).read_config()
 
 
 def skills_set(run_dir: Path) -> str | None:
@@ -49,21 +58,23 @@ def values_off(run_dir: Path, values: dict) -> list[str]:
 
 def protocol(cfg: dict) -> str:
     """How a run's stage 2 was trained, from its config.json: the curriculum and the exploration
-    floor (a run of before 0.3 has neither: "none", no floor)."""
-    floor = cfg.get("explore_floor") or [0.0, 0.0, 0.5]
+    floor (older runs have neither: "none", no floor)."""
+    floor = cfg.get("explore_floor") or LEGACY_DEFAULTS["explore_floor"]
     floor_text = "no floor" if not any(floor[:2]) else f"floor {floor[0]:g}->{floor[1]:g} over {floor[2]:g}"
-    return f"curriculum {cfg.get('curriculum', 'none')}, {floor_text}, warm start {cfg.get('warm_start_episodes', 0)}"
+    return (f"curriculum {cfg.get('curriculum', LEGACY_DEFAULTS['curriculum'])}, {floor_text}, "
+            f"warm start {cfg.get('warm_start_episodes', 0)}")
 
 
 def load_runs(run_dirs: list[Path]) -> dict[str, list[dict]]:
     """Complete, evaluated runs grouped by method: seed, eval (best.pt), eval_last, dir."""
     groups: dict[str, list[dict]] = {}
     for d in run_dirs:
-        cfg = json.loads((d / "config.json").read_text())
-        ev = json.loads((d / "eval.json").read_text())
+        run = RunDir(d)
+        cfg = json.loads(run.config.read_text())
+        ev = json.loads(run.eval.read_text())
         if not ev.get("episodes"):
             continue  # trained, not evaluated (a tuning run)
-        last = json.loads((d / "eval_last.json").read_text()) if (d / "eval_last.json").exists() else None
+        last = json.loads(run.eval_last.read_text()) if run.eval_last.exists() else None
         groups.setdefault(cfg["algo"], []).append({"seed": cfg["seed"], "eval": ev, "last": last, "dir": d,
                                                    "skills": cfg.get("skills_file"), "protocol": protocol(cfg),
                                                    "stage2_s": ev.get("timings", {}).get("stage2_s")})
@@ -130,4 +141,5 @@ def rule_rows(out: Path, stem: str | None = None, run_dirs: list[Path] | None = 
 
 def ordered(algos) -> list[str]:
     """Methods in the report's order (HERO and its ablations, the baselines, the rule policy)."""
-    return sorted(algos, key=lambda a: ALGO_ORDER.index(a) if a in ALGO_ORDER else 99)
+    order = algo_order()
+    return sorted(algos, key=lambda a: order.index(a) if a in order else 99)

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from hero_sumo.analysis.plots import plots
-from hero_sumo.analysis.report import atomic_text
 from hero_sumo.analysis.runs import load_runs, ordered, rule_rows, run_config, tuning_family, values_off
 from hero_sumo.analysis.stats import LEARNED, METRICS, REPS, interval_stats, prob_improvement
 from hero_sumo.analysis.tables import table, transfer_table
+from hero_sumo.rundir import RunDir, atomic_text
 
 
 def block(rows: list[dict], seed: int) -> dict:
@@ -56,7 +56,7 @@ def transfer(run_dirs: list[Path], out: Path, stem: str) -> dict:
     for d in run_dirs:
         f = d / f"eval_{stem}.json"
         if f.exists():
-            cfg = json.loads((d / "config.json").read_text())
+            cfg = RunDir(d).read_config()
             groups.setdefault(cfg["algo"], []).append((cfg["seed"], json.loads(f.read_text())))
     res = {}
     for algo, runs in groups.items():

@@ -13,8 +13,6 @@ decentralised actors are exported the same way (IDQN: its Q-values, argmax greed
 
 from __future__ import annotations
 
-import json
-import os
 import warnings
 from pathlib import Path
 
@@ -22,7 +20,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from hero_sumo.learn.networks import member_state, mlp
+from hero_sumo import rundir
+from hero_sumo.rundir import RunDir, atomic_copy, atomic_json
 from hero_sumo.task.options import BOUNDS, N_OPTIONS, OPTION_NAMES, OptionConfig
 
 FORMAT = 1
@@ -45,66 +44,6 @@ class Featurizer(nn.Module):
             lidar = lidar.reshape(lidar.shape[0], self.sectors, self.rays // self.sectors).amin(-1)
         parts = [lidar, speed * 5.0, lane] + ([others] if others is not None else [])
         return torch.cat(parts, -1)
-
-
-def _plain(batched: nn.Module, i: int, sizes: list[int], activation=nn.ReLU) -> nn.Sequential:
-    net = mlp(sizes, activation=activation)
-    net.load_state_dict(member_state(batched, i))
-    return net.eval()
-
-
-class _Softmax(nn.Module):
-    def __init__(self, net: nn.Module, prefix: torch.Tensor | None = None):
-        super().__init__()
-        self.net = net
-        self.register_buffer("prefix", prefix if prefix is not None else torch.zeros(0))
-
-    def forward(self, x):
-        if self.prefix.numel():  # a shared actor's agent one-hot id
-            x = torch.cat([x, self.prefix.expand(x.shape[0], -1)], -1)
-        return torch.softmax(self.net(x), -1)
-
-
-class _HeroActor(nn.Module):
-    """π_i(o | s, ô_-i): the opponent model's predictions from the robot's own s, fed to the actor."""
-
-    def __init__(self, opp: nn.Module | None, actor: nn.Module, m: int, use_model: bool):
-        super().__init__()
-        self.opp, self.actor, self.m, self.use_model = opp, actor, m, use_model
-
-    def forward(self, x):
-        if self.use_model and self.opp is not None:
-            pred = torch.softmax(self.opp(x).reshape(x.shape[0], self.m, N_OPTIONS), -1).flatten(1)
-        else:
-            pred = x.new_zeros(x.shape[0], self.m * N_OPTIONS)
-        return torch.softmax(self.actor(torch.cat([x, pred], -1)), -1)
-
-
-def greedy_head(learner, i: int, d: int) -> tuple[nn.Module, str]:
-    """Learner i's decision network on features (B, d) -> (B, 4) scores, and what the scores are."""
-    from hero_sumo.learn.algos.coma import COMA
-    from hero_sumo.learn.algos.hero import Hero
-    from hero_sumo.learn.algos.idqn import IDQN
-    from hero_sumo.learn.algos.maac import MAAC
-    from hero_sumo.learn.algos.maddpg import MADDPG
-    from hero_sumo.learn.algos.mappo import MAPPO
-
-    if isinstance(learner, Hero):
-        c, m = learner.cfg, learner.m
-        od, h = m * N_OPTIONS, c.hidden
-        opp = _plain(learner.opp, i, [d, h, h, od]) if learner.opp is not None else None
-        actor = _plain(learner.actor, i, [d + od, h, h, N_OPTIONS])
-        return _HeroActor(opp, actor, m, learner.uses_model[0]), "probabilities"
-    if isinstance(learner, IDQN):
-        return _plain(learner.q, i, [d, learner.cfg.hidden, learner.cfg.hidden, N_OPTIONS]), "q_values"
-    if isinstance(learner, MADDPG):
-        return _Softmax(_plain(learner.actors, i, [d, learner.cfg.hidden, learner.cfg.hidden, N_OPTIONS])), "probabilities"
-    if isinstance(learner, MAAC):
-        return _Softmax(_plain(learner.policies, i, [d, learner.cfg.hidden, learner.cfg.hidden, N_OPTIONS])), "probabilities"
-    if isinstance(learner, MAPPO | COMA):
-        ids = torch.nn.functional.one_hot(torch.tensor([i]), learner.n).float()
-        return _Softmax(learner.actor.eval(), ids), "probabilities"
-    raise TypeError(f"no export for {type(learner).__name__}")
 
 
 class HighLevel(nn.Module):
@@ -142,23 +81,26 @@ def _onnx(module: nn.Module, args: tuple, path: Path, inputs: list[str], outputs
         program = torch.onnx.export(module, args, input_names=inputs, output_names=outputs, dynamo=True, verbose=False,
                                     dynamic_shapes=tuple({0: batch} for _ in args), optimize=True)
     program.save(str(tmp))
-    os.replace(tmp, path)
+    try:
+        atomic_copy(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     """Write the run's high-level actors, its skills and controller.json into ``out``."""
     from hero_sumo.envs import make_config as env_config
     from hero_sumo.learn.checkpoints import checkpoint_file, safe_load
-    from hero_sumo.learn.features import obs_dim_of
+    from hero_sumo.learn.registry import spec
     from hero_sumo.learn.run.config import load_run_config
+    from hero_sumo.learn.run.evaluation import check_algo, run_skills, trained_agents
     from hero_sumo.learn.run.rollout import make_learner
-    from hero_sumo.learn.run.trainer import run_skills, trained_agents
     from hero_sumo.learn.skills import EXTRAS, MAX_LANES, load_skills
     from hero_sumo.sim.scenario import load_scenario
 
     run_dir, out = Path(run_dir), Path(out)
-    if not (run_dir / "config.json").exists():
-        raise FileNotFoundError(f"{run_dir}: not a run directory (no config.json)")
+    if not RunDir(run_dir).has_config():
+        raise FileNotFoundError(f"{run_dir}: not a run directory (no {rundir.CONFIG})")
     ckpt = checkpoint_file(run_dir, checkpoint)  # best.pt, else the policy.pt a committed run keeps
     cfg = load_run_config(run_dir)
     ecfg = env_config(**cfg.env)
@@ -177,16 +119,20 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
         def observation_space(_):
             return space
 
+    if not spec(cfg.algo).exportable:
+        raise ValueError(f"{run_dir}: {cfg.algo} has no decentralised policy (its robots do not decide from their own "
+                         "s_h alone): nothing a robot can run")
     learner = make_learner(cfg, _Probe)
-    learner.load_state_dict(safe_load(ckpt)["learner"])
+    state = safe_load(ckpt)
+    check_algo(state, cfg, ckpt)
+    learner.load_state_dict(state["learner"])
     sectors = getattr(learner.cfg, "lidar_sectors", 0)
-    d = obs_dim_of(space, sectors)
     out.mkdir(parents=True, exist_ok=True)
     files, scores = {}, None
     rays = ecfg.lidar_rays
     example = (torch.zeros(1, rays), torch.zeros(1, 1), torch.zeros(1, n_lanes))
     for i, agent in enumerate(agents):
-        head, scores = greedy_head(learner, i, d)
+        head, scores = learner.greedy_head(i)
         name = f"{agent}.high_level.onnx"
         _onnx(HighLevel(Featurizer(rays, sectors), head).eval(), example, out / name, ["lidar", "speed", "lane"], ["scores"])
         files[agent] = name
@@ -224,7 +170,7 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
                         "arrive_offset_m": oc.arrive_offset, "arrive_heading_rad": oc.arrive_heading,
                         "keep_lane": "holds the speed it starts with, clipped to its v bounds"},
     }
-    (out / "controller.json").write_text(json.dumps(spec, indent=2))
+    atomic_json(spec, out / "controller.json")
     return spec
 
 

@@ -9,6 +9,7 @@ import json
 import typing
 from dataclasses import dataclass
 
+from hero_sumo._cli import unknown_names
 from hero_sumo.sim.sensors.lidar import CASTS
 from hero_sumo.task.randomisation import Randomisation
 from hero_sumo.task.rewards import RewardConfig
@@ -97,7 +98,7 @@ def typed_options(owner: str, values: dict, cls) -> dict:
     hints = _hints(cls)
     unknown = sorted(set(values) - set(hints))
     if unknown:
-        raise ValueError(f"unknown {owner} option(s) {', '.join(unknown)}; valid: {', '.join(sorted(hints))}")
+        raise ValueError(unknown_names(unknown, hints, f"{owner} option(s)"))
     return {name: _typed(owner, name, value, hints[name]) for name, value in values.items()}
 
 
@@ -110,7 +111,7 @@ def make_config(**kwargs) -> EnvConfig:
     valid = own | set(_NESTED) | set().union(*nested_names.values())
     unknown = sorted(set(kwargs) - valid)
     if unknown:
-        raise TypeError(f"unknown env option(s) {', '.join(unknown)}; valid: {', '.join(sorted(valid))}")
+        raise TypeError(unknown_names(unknown, valid, "env option(s)"))
     hints = _hints(EnvConfig)
     top = {}
     nested: dict[str, dict] = {k: {} for k in _NESTED}
@@ -121,7 +122,7 @@ def make_config(**kwargs) -> EnvConfig:
         elif isinstance(given, dict):
             bad = sorted(set(given) - nested_names[key])
             if bad:
-                raise TypeError(f"unknown {key} option(s) {', '.join(bad)}; valid: {', '.join(sorted(nested_names[key]))}")
+                raise TypeError(unknown_names(bad, nested_names[key], f"{key} option(s)"))
             nested[key] = dict(given)
         elif given is not None:
             raise ValueError(f"env option {key} takes a dict of its options, got {given!r}")

@@ -12,15 +12,15 @@ import sys
 import time
 from pathlib import Path
 
-from hero_sumo.analysis.report import atomic_text
 from hero_sumo.analysis.runs import skills_set, tuning_family, values_off
+from hero_sumo.rundir import RunDir, atomic_json
 
 REPORT_SEED0 = 0  # reporting seeds: 0, 1, ...; tuning seeds start far away and are never reported
 
 
 def skills_file(root: Path, k: int) -> Path:
     """Set k of the skills under ``root`` (a comparison's OUT/skills, or another's with --skills-dir)."""
-    return root / f"set-{k}" / "skills.pt"
+    return RunDir(root / f"set-{k}").skills
 
 
 def ensure_skills(scenario: str, out: Path, skill_sets: int, parallel: int = 2, eval_episodes: int = 100,
@@ -35,7 +35,7 @@ def ensure_skills(scenario: str, out: Path, skill_sets: int, parallel: int = 2, 
     root = out / "skills" if own else root
     if own:
         jobs = [([scenario, "--seed", str(k), "--skills-only", *(extra or [])], skills_file(root, k).parent) for k in range(skill_sets)]
-        _run_jobs(jobs, parallel, done=lambda d: (d / "skills_eval.json").exists() and (d / "skills.pt").exists())
+        _run_jobs(jobs, parallel, done=lambda d: RunDir(d).skills_done())
     missing = [str(skills_file(root, k)) for k in range(skill_sets) if not skills_file(root, k).exists()]
     if missing:
         raise FileNotFoundError(f"skills not found: {', '.join(missing)}")
@@ -52,19 +52,12 @@ def ensure_skills(scenario: str, out: Path, skill_sets: int, parallel: int = 2, 
 def _rule_row(path: Path, scenario: str, skills_path: Path, cfg, episodes: int, **fields) -> None:
     """The rule policy on the skills of ``skills_path`` in ``scenario`` (the runs' env ``cfg.env``), ``episodes`` of the
     evaluation seeds, written to ``path`` with ``fields``."""
-    from hero_sumo.envs.policies import run_episodes
-    from hero_sumo.learn.run.config import EVAL_SEED0
-    from hero_sumo.learn.run.rollout import option_env
+    from hero_sumo.learn.run.evaluation import rule_row
     from hero_sumo.learn.skills import load_skills
-    from hero_sumo.task.controllers import RulePolicy, rule_settings
 
-    env = option_env(scenario, load_skills(skills_path), cfg, seed=EVAL_SEED0)
-    try:
-        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
-    finally:
-        env.close()
-    path.parent.mkdir(parents=True, exist_ok=True)  # OUT/skills may not exist where the skills are another comparison's
-    atomic_text(path, json.dumps({"algo": "rule", **fields, "rule": rule_settings(), **metrics}, indent=2))
+    row = rule_row(scenario, load_skills(skills_path), cfg, episodes)
+    row.pop("eval_seeds")  # the series' rows as they were: the evaluation seeds are the runs'
+    atomic_json({"algo": "rule", **fields, **row}, path)
 
 
 def _env_options(extra: list[str] | None) -> dict:
@@ -74,7 +67,7 @@ def _env_options(extra: list[str] | None) -> dict:
 
 
 def _complete(run_dir: Path) -> bool:
-    return (run_dir / "eval.json").exists()
+    return RunDir(run_dir).eval.exists()
 
 
 class SeriesMismatch(ValueError):
@@ -93,7 +86,7 @@ def _run_jobs(jobs: list[tuple[list[str], Path]], parallel: int, done=_complete,
         for args, run_dir in jobs:
             if done(run_dir):
                 continue
-            resume = ["--resume"] if (run_dir / "config.json").exists() else []
+            resume = ["--resume"] if RunDir(run_dir).has_config() else []
             yield ["hero_sumo.train", *args, "--run-dir", str(run_dir), "--no-progress", *resume], run_dir.parent / f".{run_dir.name}.log"
 
     def after(args: list[str]) -> list:  # a training run's follow-ups; theirs (they name no --run-dir): none
@@ -189,7 +182,7 @@ def _run_commands_ray(cmds, address: str, parallel: int, after=None) -> None:
     def submit(args, log_path, attempt):
         if attempt and "--run-dir" in args and "--resume" not in args:
             run_dir = Path(args[args.index("--run-dir") + 1])
-            args = [*args, "--resume"] if (run_dir / "config.json").exists() else args
+            args = [*args, "--resume"] if RunDir(run_dir).has_config() else args
         log_path.parent.mkdir(parents=True, exist_ok=True)
         print(("retry: " if attempt else "start (ray): ") + " ".join(args), flush=True)
         pending[task.remote(args, str(log_path), cwd)] = (args, log_path, attempt)
@@ -286,4 +279,4 @@ def train_all(scenario: str, seeds: int, out: Path, algos: list[str], parallel: 
                 args += ["--episodes", str(episodes)]
             jobs.append((args, out / f"{algo}-s{seed}"))
     _run_jobs(jobs, parallel, then=lambda d: _eval_commands(d, eval_on or [], eval_episodes))
-    return [d for _, d in jobs if (d / "eval.json").exists()]
+    return [d for _, d in jobs if _complete(d)]

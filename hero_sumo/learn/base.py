@@ -30,7 +30,15 @@ class Learner(abc.ABC):
     name: str = ""
     config_class: type | None = None
     policy_keys: tuple[str, ...] = ()  # the modules greedy acting needs: what checkpoints/policy.pt holds
+    # what the rest of the package reads through the registry (hero_sumo.learn.registry.AlgoSpec):
     off_policy: bool = True  # learns from a replay of any behaviour's transitions (not only its own episodes')
+    centralised_critic: bool = False  # its critic reads every robot's state (training only)
+    decentralised: bool = True  # each robot decides from its own s_h: greedy_head exports it
+    warm_start: bool = False  # store_demo / imitate / fit_critic learn from the rule policy's episodes
+    tuning = None  # a hero_sumo.learn.registry.Tuning: the options the equal tuning searches
+    # SMDP discount: per option duration (elapsed control steps) or per decision of the joint process
+    # (TrainConfig.discount_unit, set by make_learner)
+    discount_unit: str = "option_duration"
 
     def __init__(self, agents: list[str], obs_dim: int, cfg, seed: int):
         self.cfg, self.agents, self.obs_dim = cfg, list(agents), obs_dim
@@ -44,6 +52,7 @@ class Learner(abc.ABC):
         # schedule, TrainConfig.explore_floor): while exploring, each option is drawn uniformly
         # with this probability instead of from the policy, so no option's probability reaches 0
         self.option_floor = 0.0
+        self.last_logp: dict[str, float] = {}  # the behaviour's log-probability of each sampled option
         self.critic_only = False  # a warm start's critic fitting: updates leave the actors as they are
         self.buffer: AgentReplay | None = None
         self._modules: dict = {}
@@ -64,6 +73,12 @@ class Learner(abc.ABC):
     def buffers(self) -> dict[str, AgentReplay]:
         """Name -> replay buffer: what a resumable checkpoint adds."""
         return {"buffer": self.buffer} if self.buffer is not None else {}
+
+    def greedy_head(self, i: int) -> tuple[torch.nn.Module, str]:
+        """Agent i's greedy decision as a plain module, features (B, obs_dim) -> option scores (B, 4)
+        whose argmax is the option it takes, and what the scores are ("probabilities" or
+        "q_values"): what the ONNX export traces. A method without a decentralised policy has none."""
+        raise NotImplementedError(f"{self.name or type(self).__name__} has no decentralised policy to export")
 
     # -- exploration ----------------------------------------------------------------------------------
     def decayed(self, start: float, end: float, fraction: float) -> float:

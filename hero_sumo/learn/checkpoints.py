@@ -1,12 +1,16 @@
-"""Checkpoints written atomically (temp file, fsync, rename) and read with weights_only=True."""
+"""Checkpoints: written atomically with their SHA-256 beside them (``hero_sumo.rundir``), read with
+weights_only=True and checked against that digest."""
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 from pathlib import Path
 
 import torch
+
+from hero_sumo import rundir
+from hero_sumo.rundir import RunDir
 
 
 class NonFiniteLoss(RuntimeError):
@@ -14,31 +18,10 @@ class NonFiniteLoss(RuntimeError):
 
 
 def atomic_save(obj, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            torch.save(obj, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def atomic_json(obj, path) -> Path:
-    """``obj`` as indented JSON at ``path``, written to a temp file and renamed: never half a file."""
-    import json
-
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
-    return path
+    """``torch.save(obj)`` at ``path``, atomically, with ``path.sha256`` beside it."""
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return rundir.write_with_digest(path, buf.getvalue())
 
 
 class CorruptCheckpoint(ValueError):
@@ -61,11 +44,21 @@ def safe_load(path):
     if isinstance(path, Path) and path.stat().st_size == 0:
         raise CorruptCheckpoint(f"{path}: the checkpoint is empty (0 bytes): it was never written to the end; "
                                 "use another checkpoint or train the run again")
+    if isinstance(path, Path):
+        try:
+            data = rundir.verified_bytes(path)
+        except rundir.DigestMismatch as exc:
+            raise CorruptCheckpoint(str(exc)) from None
+        except OSError as exc:
+            raise CorruptCheckpoint(f"{path}: cannot be read ({exc.strerror or exc}); check its permissions") from None
+        source = io.BytesIO(data)
+    else:
+        source = path
     core = getattr(np, "_core", None) or np.core
     dtypes = [type(np.dtype(t)) for t in ("float32", "float64", "uint8", "int64", "int32", "bool")]
     try:
         with torch.serialization.safe_globals([np.ndarray, np.dtype, core.multiarray._reconstruct, *dtypes]):
-            return torch.load(path, map_location="cpu", weights_only=True)
+            return torch.load(source, map_location="cpu", weights_only=True)
     except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, KeyError, ValueError, OSError) as exc:
         kind = ("it holds objects other than tensors and plain containers" if "Unsupported global" in str(exc)
                 else "not in torch's format" if "weights_only" in str(exc) else type(exc).__name__)
@@ -78,7 +71,7 @@ def checkpoint_file(run_dir, which: str = "best") -> Path:
     else ``last.pt``, for a run that never validated) or ``last.pt``, or a checkpoint file given by
     its path (in the run directory, e.g. ``checkpoints/candidates/ep-001250.pt``, or anywhere); a
     missing one names the checkpoints the run has and how to use them."""
-    ckpts = Path(run_dir) / "checkpoints"
+    ckpts = RunDir(run_dir).checkpoints
     if which not in ("best", "last"):
         if not str(which).endswith(".pt"):
             raise ValueError(f"checkpoint must be best, last or a checkpoint file (.pt), got {which!r}")
@@ -87,12 +80,12 @@ def checkpoint_file(run_dir, which: str = "best") -> Path:
                 return f
         have = sorted(str(p.relative_to(run_dir)) for p in ckpts.rglob("*.pt")) if ckpts.is_dir() else []
         raise FileNotFoundError(f"{which}: no such checkpoint in {run_dir} or here; the run has {', '.join(have) or 'none'}")
-    order = ["best.pt", "policy.pt", "last.pt"] if which == "best" else ["last.pt"]  # policy.pt: best's policy alone
+    order = [rundir.BEST, rundir.POLICY, rundir.LAST] if which == "best" else [rundir.LAST]  # policy: best's alone
     for name in order:
         if (ckpts / name).is_file():
             return ckpts / name
     have = sorted(p.name for p in ckpts.glob("*.pt")) if ckpts.is_dir() else []
-    hint = (f"it has {', '.join(have)}" + ("; use --checkpoint best" if "best.pt" in have else "")) if have else \
+    hint = (f"it has {', '.join(have)}" + ("; use --checkpoint best" if rundir.BEST in have else "")) if have else \
         "it has none (committed series keep best.pt of some runs only; train the run to get its weights)"
     raise FileNotFoundError(f"{ckpts / order[0]}: this run has no {which} checkpoint; {hint}")
 

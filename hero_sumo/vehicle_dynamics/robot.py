@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from hero_sumo._bullet import pybullet
+from hero_sumo.rundir import atomic_text
 from hero_sumo.vehicle_dynamics.kinematics import RobotSpec, wheel_speeds
 
 _TEMPLATE = Path(__file__).with_name("robot.urdf.in")
@@ -41,10 +42,7 @@ class DiffDriveRobot:
         self.name = name
         path = os.path.join(urdf_dir, f"robot_{abs(hash((spec, tuple(color)))) % 10**8}.urdf")
         if not os.path.exists(path):
-            tmp = f"{path}.{os.getpid()}.tmp"
-            with open(tmp, "w") as fh:
-                fh.write(robot_urdf(spec, color))
-            os.replace(tmp, path)
+            atomic_text(path, robot_urdf(spec, color))
         self.body = client.loadURDF(path, [0, 0, spec.centre_height])
         joints = {client.getJointInfo(self.body, j)[1].decode(): j for j in range(client.getNumJoints(self.body))}
         self.left, self.right, caster = joints["left_wheel_joint"], joints["right_wheel_joint"], joints["caster_joint"]

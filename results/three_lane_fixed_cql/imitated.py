@@ -19,9 +19,10 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from hero_sumo.learn.run.config import EVAL_SEED0, load_run_config  # noqa: E402
+from hero_sumo.learn.run.evaluation import run_skills, trained_agents  # noqa: E402
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env  # noqa: E402
 from hero_sumo.learn.run.threads import one_thread  # noqa: E402
-from hero_sumo.learn.run.trainer import _warm_start, run_skills, trained_agents  # noqa: E402
+from hero_sumo.learn.run.trainer import _warm_start  # noqa: E402
 from hero_sumo.learn.skills import load_skills  # noqa: E402
 
 

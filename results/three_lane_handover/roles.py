@@ -21,9 +21,9 @@ sys.path.insert(0, str(ROOT))
 
 from hero_sumo.learn.run.config import EVAL_SEED0, load_run_config  # noqa: E402
 from hero_sumo.learn.run.curriculum import EpisodePlan  # noqa: E402
+from hero_sumo.learn.run.evaluation import load_policy, run_skills  # noqa: E402
 from hero_sumo.learn.run.rollout import run_episode  # noqa: E402
 from hero_sumo.learn.run.threads import one_thread  # noqa: E402
-from hero_sumo.learn.run.trainer import load_policy, run_skills  # noqa: E402
 from hero_sumo.learn.skills import load_skills  # noqa: E402
 from hero_sumo.task.controllers import RulePolicy  # noqa: E402
 from hero_sumo.task.options import N_OPTIONS, Option  # noqa: E402

@@ -119,3 +119,39 @@ def test_results_readme_names_exactly_the_series_trained_before_0_3():
     old = {name for c, name in configs.items() if "curriculum" not in json.loads(c.read_text())}
     assert old - {"benchmarks"} <= listed, f"series before 0.3 missing from results/README.md: {sorted(old - listed)}"
     assert not (listed & series) - old, f"listed as before 0.3 but trained with a curriculum: {sorted((listed & series) - old)}"
+
+
+def test_a_run_directory_copied_alone_evaluates_and_exports_anywhere(smoke_run, tmp_path):
+    """A run holds what it needs: its policy and its skills (copied in when given with --skills), each
+    with its SHA-256; moved with nothing else to a folder of its own, it evaluates and exports."""
+    run = tmp_path / "far" / "away" / "run"
+    shutil.copytree(smoke_run, run)
+    for f in ("best.pt", "last.pt", "resume.pt"):
+        for g in (f, f + ".sha256"):
+            (run / "checkpoints" / g).unlink(missing_ok=True)
+    shutil.rmtree(run / "checkpoints" / "candidates", ignore_errors=True)
+    assert sorted(p.name for p in run.rglob("*.pt")) == ["policy.pt", "skills.pt"]
+    assert all((p.parent / (p.name + ".sha256")).is_file() for p in run.rglob("*.pt"))
+    other = tmp_path / "cwd"
+    other.mkdir()
+    res = _evaluate(other, run, "--episodes", "2")
+    assert res.returncode == 0, res.stderr
+    assert json.loads((run / "eval_2ep.json").read_text())["checkpoint"] == "policy.pt"
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.export", str(run), "--out", str(tmp_path / "robot")], cwd=other,
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    spec = json.loads((tmp_path / "robot" / "controller.json").read_text())
+    assert spec["checkpoint"] == "policy.pt" and (tmp_path / "robot" / spec["skills"]).is_file()
+
+
+def test_a_run_given_skills_keeps_its_own_copy_with_the_digest(tiny_skills, tmp_path):
+    from hero_sumo import rundir
+    from hero_sumo.learn.run.config import make_config
+    from hero_sumo.learn.run.trainer import train
+
+    cfg = make_config("merge", "smoke", skills_file=str(tiny_skills), workers=0, episodes=2, eval_episodes=1,
+                      select_top=0)
+    train(cfg, tmp_path / "run", progress=False)
+    own = tmp_path / "run" / "skills.pt"
+    assert own.read_bytes() == tiny_skills.read_bytes()
+    assert rundir.verified_bytes(own) == own.read_bytes() and rundir.digest_path(own).is_file()

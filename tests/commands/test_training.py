@@ -349,7 +349,7 @@ def test_a_committed_run_finds_its_skills_in_a_clone_at_another_path(tmp_path):
     """config.json names the skills by the absolute path they had where the series ran; a clone
     elsewhere finds the same file by its trailing parts under the run's ancestors."""
     from hero_sumo.learn.run.config import make_config
-    from hero_sumo.learn.run.trainer import run_skills
+    from hero_sumo.learn.run.evaluation import run_skills
 
     clone = tmp_path / "clone"
     skills = clone / "results" / "merge" / "skills" / "set-0" / "skills.pt"
@@ -368,7 +368,7 @@ def test_a_committed_run_finds_its_skills_in_a_clone_at_another_path(tmp_path):
 
 
 def test_the_last_checkpoint_evaluated_in_a_second_process_matches_it_evaluated_here(smoke_run):
-    from hero_sumo.learn.run.trainer import evaluate_run
+    from hero_sumo.learn.run.evaluation import evaluate_run
 
     written = json.loads((smoke_run / "eval_last.json").read_text())
     here = evaluate_run(smoke_run, episodes=written["episodes"], checkpoint="last")
@@ -381,7 +381,7 @@ def test_the_final_selection_in_two_processes_matches_it_in_one(smoke_run, tmp_p
 
     cfg = load_run_config(smoke_run)
     cfg.select_episodes = 10  # enough for the second process
-    files = [str(smoke_run / "checkpoints" / "last.pt"), *map(str, selection.Candidates(smoke_run / "checkpoints", 3).files())]
+    files = [str(smoke_run / "checkpoints" / "last.pt"), *map(str, selection.Candidates(smoke_run, 3).files())]
     two = selection._validate_in_two(cfg, str(smoke_run / "skills.pt"), files)
     assert two == selection._validate_files(cfg, str(smoke_run / "skills.pt"), files) and len(two) == 3
     assert all(m["episodes"] == 10 for m in two)
@@ -401,11 +401,12 @@ def test_evaluate_takes_any_checkpoint_file_of_the_run(smoke_run, tmp_path):
 def test_best_and_last_with_the_same_weights_are_evaluated_once(smoke_run, tmp_path, monkeypatch):
     import shutil
 
-    from hero_sumo.learn.run import trainer
+    from hero_sumo.learn.run import evaluation as trainer
     from hero_sumo.learn.run.config import config_from_json
 
     twin = _copy(smoke_run, tmp_path)
-    shutil.copy(twin / "checkpoints" / "last.pt", twin / "checkpoints" / "best.pt")
+    for suffix in ("", ".sha256"):  # a checkpoint travels with its digest
+        shutil.copy(twin / "checkpoints" / f"last.pt{suffix}", twin / "checkpoints" / f"best.pt{suffix}")
     cfg = config_from_json(json.loads((twin / "config.json").read_text()))
     calls = []
     real = trainer.evaluate_run

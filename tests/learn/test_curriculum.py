@@ -101,7 +101,7 @@ class _Probe:
         self.cfg = HeroConfig()
         self.agents = agents
         self.rng = np.random.default_rng(0)
-        self.option_floor = 0.0
+        self.option_floor, self.discount_unit, self.last_logp = 0.0, "option_duration", {}
         self.acted, self.stored, self.opponents = set(), [], []
 
     def featurize(self, o):

@@ -7,12 +7,38 @@ import numpy as np
 import pytest
 import torch
 
-from hero_sumo.learn.algos.hero import Hero, HeroConfig, expected_next_value, expected_next_value_all
+from hero_sumo.learn.algos.hero import (
+    Hero,
+    HeroConfig,
+    _joint_options,
+    expected_next_value_all,
+    joint_weights,
+)
 from hero_sumo.learn.buffers import SMDPAccumulator
 from hero_sumo.learn.features import onehots
 from hero_sumo.learn.skills import SACConfig, SkillAgent, from_command, to_command
 from hero_sumo.learn.skills.sac import tanh_gaussian_log_prob
 from hero_sumo.task.options import Option
+
+
+def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:
+    """The reference the batched target is checked against: V(s') = Σ_a π(a|s') Σ_{o_-i} Π_j p_j(o_j) Q'(s', a, o_-i), exact over the joint options.
+
+    q_target(obs, others_onehot) -> (B, N_OPTIONS), or a critic with ``forward_combos``;
+    pi_next (B, A); opp_probs (B, M, A)."""
+    b, m, a = opp_probs.shape
+    if m == 0:
+        return (pi_next * q_target(obs_next, obs_next.new_zeros(b, 0))).sum(-1)
+    _, others = _joint_options(m, a)  # (C, M*A)
+    c = len(others)
+    weights = joint_weights(opp_probs)  # (B, C)
+    if hasattr(q_target, "forward_combos"):
+        q = q_target.forward_combos(obs_next, others)  # (B, C, A)
+    else:
+        q = q_target(obs_next.repeat_interleave(c, 0), others.repeat(b, 1)).reshape(b, c, a)
+    q_expect = (weights[..., None] * q).sum(1)  # (B, A)
+    return (pi_next * q_expect).sum(-1)
+
 
 
 def test_tanh_gaussian_log_prob_matches_a_numerical_density():
@@ -428,7 +454,7 @@ class _Recorder:
     """A learner that plays fixed options and keeps what the rollout hands it."""
 
     def __init__(self, plan, unit):
-        self.plan, self.discount_unit, self.stored = plan, unit, []
+        self.plan, self.discount_unit, self.stored, self.last_logp = plan, unit, [], {}
         self.cfg = HeroConfig(gamma=0.9)
 
     def featurize(self, obs):
@@ -597,9 +623,9 @@ def test_the_central_critic_variant_sees_every_robots_view_and_the_actor_only_it
     hero = Hero(["a", "b", "c"], obs_dim=5, cfg=HeroConfig(critic_obs="all"), seed=0)
     assert hero.critic.net[0].weight.shape[1] == 3 * 5 + 2 * 4  # every view + the others' options
     assert hero.actor[0].weight.shape[1] == 5 + 2 * 4 and "all_obs" in hero.buffer.data
-    from hero_sumo.learn.algos import ALGOS
+    from hero_sumo.learn.registry import ALGOS
 
-    assert ALGOS["hero-central"][2] == {"critic_obs": "all"}
+    assert ALGOS["hero-central"].fixed == {"critic_obs": "all"}
     with pytest.raises(ValueError, match="critic_obs must be"):
         HeroConfig(critic_obs="joint")
 
@@ -642,9 +668,9 @@ def test_the_shared_variant_is_one_hero_learner_on_every_robots_transitions():
         assert torch.allclose(shared(x)[i], shared.net(torch.cat([x[i], ids], -1)[None])[0], atol=1e-6)
         assert torch.allclose(shared(x)[i], plain(x[i]), atol=1e-6)
     assert not torch.allclose(shared(x[:1].expand(n, -1, -1))[0], shared(x[:1].expand(n, -1, -1))[1])  # the id matters
-    from hero_sumo.learn.algos import ALGOS
+    from hero_sumo.learn.registry import ALGOS
 
-    assert ALGOS["hero-shared"][2] == {"share": "robots"}
+    assert ALGOS["hero-shared"].fixed == {"share": "robots"}
     with pytest.raises(ValueError, match="per-robot critics"):
         HeroConfig(share="robots", target="expectation")
 
@@ -654,7 +680,7 @@ def test_the_role_variant_trains_one_network_per_role_on_every_robots_rows_of_th
     role's network (the role one-hot is s_h's last two entries), its gradient reaches only that
     member, and an update in which no active robot holds a row of a role leaves that role's
     networks as they were; it needs the env's observe_role."""
-    from hero_sumo.learn.algos import ALGOS
+    from hero_sumo.learn.registry import ALGOS
     from hero_sumo.learn.networks import RoleMLP, batched_mlp
 
     n, b, d = 3, 16, 6
@@ -681,7 +707,7 @@ def test_the_role_variant_trains_one_network_per_role_on_every_robots_rows_of_th
         for name, v in m.state_dict().items():
             assert torch.equal(v[0], before[k][name][0]), (k, name)  # the merger's member: untouched
             assert not torch.equal(v[1], before[k][name][1]), (k, name)  # the partners': trained
-    assert ALGOS["hero-roles"][2] == {"share": "roles"}
+    assert ALGOS["hero-roles"].fixed == {"share": "roles"}
     with pytest.raises(ValueError, match="critic_obs='own'"):
         HeroConfig(share="roles", critic_obs="all")
     from hero_sumo.learn.run.config import TrainConfig

@@ -27,20 +27,23 @@ def test_candidates_keep_the_best_few_by_score_and_delete_the_rest(tmp_path):
     for ep, score in [(50, 0.1), (100, 0.5), (150, 0.3), (200, 0.5), (250, -0.2)]:
         c.offer(ep, score, _ckpt(ep))
     assert c.ranked() == [100, 200]  # equal scores: the earlier first, as the periodic best.pt is kept
-    assert sorted(p.name for p in (tmp_path / "candidates").iterdir()) == ["ep-000100.pt", "ep-000200.pt"]
+    folder = tmp_path / "checkpoints" / "candidates"
+    assert sorted(p.name for p in folder.glob("*.pt")) == ["ep-000100.pt", "ep-000200.pt"]
+    assert sorted(p.name for p in folder.glob("*.sha256")) == ["ep-000100.pt.sha256", "ep-000200.pt.sha256"]
     assert safe_load(c.files()[0])["score"] == 0.5 and float(safe_load(c.files()[1])["learner"]["w"][0]) == 200.0
     again = Candidates(tmp_path, keep=2)  # a resumed run reads them back
     assert again.ranked() == [100, 200]
     again.retain({100, 150})  # validations after the resume point are repeated: their files go
-    assert again.ranked() == [100] and not (tmp_path / "candidates" / "ep-000200.pt").exists()
+    assert again.ranked() == [100] and not (folder / "ep-000200.pt").exists()
+    assert not (folder / "ep-000200.pt.sha256").exists()  # a dropped candidate leaves no digest behind
     off = Candidates(tmp_path / "off", keep=0)
     off.offer(10, 1.0, _ckpt(10))
-    assert off.ranked() == [] and not (tmp_path / "off" / "candidates").exists()
+    assert off.ranked() == [] and not (tmp_path / "off" / "checkpoints" / "candidates").exists()
 
 
 def _run_dir(tmp_path, offered, last_episode):
     run = tmp_path / "run"
-    c = Candidates(run / "checkpoints", keep=3)
+    c = Candidates(run, keep=3)
     for ep, score in offered:
         c.offer(ep, score, _ckpt(ep, score))
     atomic_save(_ckpt(last_episode), run / "checkpoints" / "last.pt")

@@ -21,7 +21,9 @@ import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
 from hero_sumo.learn.features import choose_option
+from hero_sumo.learn.heads import SoftmaxHead
 from hero_sumo.learn.networks import mlp, softmax
+from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
 
@@ -50,8 +52,15 @@ def counterfactual_baseline(q_all: torch.Tensor, pi: torch.Tensor) -> torch.Tens
 class COMA(Learner):
     name = "coma"
     off_policy = False  # on-policy: trains on its own episodes
+    centralised_critic = True
+    tuning = Tuning(lr=("lr",), key="td_lambda", default=0.8, alternative=0.95)
     policy_keys = ("actor",)
     config_class = COMAConfig
+
+    def greedy_head(self, i: int):
+        """The shared actor with robot i's one-hot id appended to its features."""
+        ids = torch.nn.functional.one_hot(torch.tensor([i]), self.n).float()
+        return SoftmaxHead(self.actor.eval(), ids), "probabilities"
 
     def __init__(self, agents, obs_dim, cfg: COMAConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)

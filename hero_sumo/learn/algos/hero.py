@@ -56,6 +56,7 @@ import torch.nn.functional as F
 from hero_sumo.learn.base import Learner
 from hero_sumo.learn.buffers import AgentReplay
 from hero_sumo.learn.features import onehots
+from hero_sumo.learn.heads import OpponentModelHead, plain_member
 from hero_sumo.learn.networks import (
     BatchedLinear,
     MemberAdam,
@@ -67,6 +68,7 @@ from hero_sumo.learn.networks import (
     polyak_update,
     softmax,
 )
+from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
 
@@ -141,25 +143,6 @@ class HeroConfig:
             raise ValueError("share='roles' reads the role from the robot's own s_h: it needs critic_obs='own'")
 
 
-def expected_next_value(q_target, pi_next: torch.Tensor, opp_probs: torch.Tensor, obs_next: torch.Tensor) -> torch.Tensor:
-    """V(s') = Σ_a π(a|s') Σ_{o_-i} Π_j p_j(o_j) Q'(s', a, o_-i), exact over the joint options.
-
-    q_target(obs, others_onehot) -> (B, N_OPTIONS), or a critic with ``forward_combos``;
-    pi_next (B, A); opp_probs (B, M, A)."""
-    b, m, a = opp_probs.shape
-    if m == 0:
-        return (pi_next * q_target(obs_next, obs_next.new_zeros(b, 0))).sum(-1)
-    _, others = _joint_options(m, a)  # (C, M*A)
-    c = len(others)
-    weights = joint_weights(opp_probs)  # (B, C)
-    if hasattr(q_target, "forward_combos"):
-        q = q_target.forward_combos(obs_next, others)  # (B, C, A)
-    else:
-        q = q_target(obs_next.repeat_interleave(c, 0), others.repeat(b, 1)).reshape(b, c, a)
-    q_expect = (weights[..., None] * q).sum(1)  # (B, A)
-    return (pi_next * q_expect).sum(-1)
-
-
 class HeroCritic(torch.nn.Module):
     """Q_i(s, o_i, o_-i) for all agents i at once: (n, B, obs), (n, B, others) -> (n, B, options)."""
 
@@ -219,7 +202,8 @@ def _joint_options(m: int, a: int) -> tuple[torch.Tensor, torch.Tensor]:
 
 def expected_next_value_all(critic_t: HeroCritic, pi_next: torch.Tensor, opp_probs: torch.Tensor,
                             obs_next: torch.Tensor) -> torch.Tensor:
-    """:func:`expected_next_value` for all agents at once: pi_next (n, B, A), opp_probs (n, B, M, A)."""
+    """V(s') = Σ_a π(a|s') Σ_{o_-i} Π_j p_j(o_j) Q'(s', a, o_-i), exact over the joint options, for all
+    agents at once: pi_next (n, B, A), opp_probs (n, B, M, A)."""
     n, b, m, a = opp_probs.shape
     _, others = _joint_options(m, a)
     return (pi_next * critic_t.expected(obs_next, others, joint_weights(opp_probs))).sum(-1)
@@ -241,6 +225,8 @@ class Hero(Learner):
     name = "hero"
     policy_keys = ("actor", "opp")
     config_class = HeroConfig
+    warm_start = True
+    tuning = Tuning(lr=("actor_lr", "critic_lr"), key="entropy_coef", default=0.3, alternative=0.1)
 
     def __init__(self, agents: list[str], obs_dim: int, cfg: HeroConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)
@@ -289,6 +275,13 @@ class Hero(Learner):
         else:
             pred = obs.new_zeros(*obs.shape[:2], self.m * N_OPTIONS)
         return softmax(self.actor(torch.cat([obs, pred], -1)))
+
+    def greedy_head(self, i: int):
+        """The actor with the opponent model's predictions from the robot's own s, as in acting."""
+        od, h, d = self.m * N_OPTIONS, self.cfg.hidden, self.obs_dim
+        opp = plain_member(self.opp, i, [d, h, h, od]) if self.opp is not None else None
+        actor = plain_member(self.actor, i, [d + od, h, h, N_OPTIONS])
+        return OpponentModelHead(opp, actor, self.m, self.uses_model[0]), "probabilities"
 
     # -- acting and storing -----------------------------------------------------------------------------
     @torch.no_grad()

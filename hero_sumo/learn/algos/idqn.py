@@ -19,7 +19,9 @@ import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
 from hero_sumo.learn.buffers import AgentReplay
+from hero_sumo.learn.heads import plain_member
 from hero_sumo.learn.networks import MemberAdam, batched_mlp, clip_grad_norm_per_member_, polyak_update
+from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
 
@@ -46,6 +48,11 @@ class IDQN(Learner):
     name = "idqn"
     policy_keys = ("q",)
     config_class = IDQNConfig
+    tuning = Tuning(lr=("lr",), key="eps_decay_fraction", default=0.5, alternative=0.25)
+
+    def greedy_head(self, i: int):
+        h = self.cfg.hidden
+        return plain_member(self.q, i, [self.obs_dim, h, h, N_OPTIONS]), "q_values"
 
     def __init__(self, agents: list[str], obs_dim: int, cfg: IDQNConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)

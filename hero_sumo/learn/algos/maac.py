@@ -29,6 +29,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
+from hero_sumo.learn.heads import SoftmaxHead, plain_member
 from hero_sumo.learn.networks import (
     BatchedLinear,
     MemberAdam,
@@ -39,6 +40,7 @@ from hero_sumo.learn.networks import (
     polyak_update,
     softmax,
 )
+from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
 
@@ -140,6 +142,12 @@ class MAAC(Learner):
     name = "maac"
     policy_keys = ("policies",)
     config_class = MAACConfig
+    centralised_critic = True
+    tuning = Tuning(lr=("critic_lr", "pi_lr"), key="reward_scale", default=100.0, alternative=10.0)
+
+    def greedy_head(self, i: int):
+        h = self.cfg.hidden
+        return SoftmaxHead(plain_member(self.policies, i, [self.obs_dim, h, h, N_OPTIONS])), "probabilities"
 
     def __init__(self, agents, obs_dim, cfg: MAACConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)

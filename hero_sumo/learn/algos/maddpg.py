@@ -18,7 +18,9 @@ import torch
 import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
+from hero_sumo.learn.heads import SoftmaxHead, plain_member
 from hero_sumo.learn.networks import MemberAdam, batched_mlp, clip_grad_norm_per_member_, polyak_update
+from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
 
@@ -46,6 +48,12 @@ class MADDPG(Learner):
     name = "maddpg"
     policy_keys = ("actors",)
     config_class = MADDPGConfig
+    centralised_critic = True
+    tuning = Tuning(lr=("lr",), key="gumbel_temperature", default=1.0, alternative=0.5)
+
+    def greedy_head(self, i: int):
+        h = self.cfg.hidden
+        return SoftmaxHead(plain_member(self.actors, i, [self.obs_dim, h, h, N_OPTIONS])), "probabilities"
 
     def __init__(self, agents, obs_dim, cfg: MADDPGConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)

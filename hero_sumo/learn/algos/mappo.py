@@ -24,7 +24,9 @@ import torch
 import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
+from hero_sumo.learn.heads import SoftmaxHead
 from hero_sumo.learn.networks import adam, log_softmax, mlp, softmax
+from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
 
@@ -83,8 +85,15 @@ class ValueNorm:
 class MAPPO(Learner):
     name = "mappo"
     off_policy = False  # on-policy: trains on its own episodes
+    centralised_critic = True
+    tuning = Tuning(lr=("lr",), key="entropy_coef", default=0.01, alternative=0.05)
     policy_keys = ("actor",)
     config_class = MAPPOConfig
+
+    def greedy_head(self, i: int):
+        """The shared actor with robot i's one-hot id appended to its features."""
+        ids = torch.nn.functional.one_hot(torch.tensor([i]), self.n).float()
+        return SoftmaxHead(self.actor.eval(), ids), "probabilities"
 
     def __init__(self, agents, obs_dim, cfg: MAPPOConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)

@@ -1,5 +1,5 @@
 """A training run's configuration: the presets and the fixed seed ranges (the algorithms are
-``hero_sumo.learn.algos.ALGOS``).
+``hero_sumo.learn.registry``'s).
 
 Everything that decides a run is in :class:`TrainConfig` and is written to the run's
 ``config.json``; ``config_from_json`` reads it back for ``--resume`` and for evaluation.
@@ -15,14 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from hero_sumo.learn.algos import ALGOS
+from hero_sumo._cli import did_you_mean, unknown_names
+from hero_sumo.learn.registry import algos, spec
 from hero_sumo.learn.skills import SACConfig
+from hero_sumo.rundir import RunDir, with_legacy_defaults
 
 VAL_SEED0 = 50_000  # validation episodes (checkpoint selection)
 EVAL_SEED0 = 100_000  # evaluation episodes (eval.json): never used for training or selection
 SELECT_SEED0 = 70_000  # the final selection's second validation of the best few (learn/run/selection.py)
 SELECT_FROM = ("start", "handover")  # TrainConfig.select_from
 SKILL_VAL_SEED0 = 20_000
+DEFAULT_ENV = {"camera_size": 32}  # stage 2's env options unless given: the skills' input size, 4x cheaper renders
 
 
 @dataclass
@@ -60,7 +63,7 @@ class TrainConfig:
     # SMDP discount: "option_duration" (γ per option duration, by elapsed control steps, the same for
     # every learner) or "decision" (γ per option-level step of the joint process, as results before 0.2)
     discount_unit: str = "option_duration"
-    env: dict = field(default_factory=lambda: {"camera_size": 32})  # the skills' input size: 4x cheaper renders
+    env: dict = field(default_factory=lambda: dict(DEFAULT_ENV))
     # EnvConfig overrides of stage 1's training env only, e.g. domain randomisation; the skills'
     # validation and evaluation (skills_eval.json) stay on the nominal env so sets compare
     skills_env: dict = field(default_factory=dict)
@@ -82,7 +85,7 @@ class TrainConfig:
         from hero_sumo.learn.run.curriculum import check_floor, parse_curriculum
 
         parse_curriculum(self.curriculum)
-        if self.learn_from_scripted and not ALGOS[self.algo][0].off_policy:
+        if self.learn_from_scripted and not spec(self.algo).off_policy:
             raise ValueError(f"learn_from_scripted needs an off-policy learner: {self.algo} learns from its own "
                              "episodes only (drop --learn-from-scripted)")
         if getattr(learner_config(self), "share", "none") == "roles" and self.env.get("observe_role") is not True:
@@ -110,20 +113,39 @@ PRESETS = {
 
 
 def make_config(scenario: str, preset: str = "default", **overrides) -> TrainConfig:
+    """A TrainConfig: the preset's values, then ``overrides`` (``sac`` and ``learner`` merged key by
+    key). A preset's learner options are shared by every algorithm and apply where it has them;
+    an override the algorithm does not have is refused."""
     if preset not in PRESETS:
-        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
+        raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}{did_you_mean(preset, PRESETS)}")
     p = {**PRESETS[preset]}
+    algo = overrides.get("algo", "hero")
+    check_algo_name(algo)
+    known = learner_fields(algo)
     sac = SACConfig(**{**p.pop("sac", {}), **overrides.pop("sac", {})})
-    learner = {**p.pop("learner", {}), **overrides.pop("learner", {})}
+    learner = {**{k: v for k, v in p.pop("learner", {}).items() if k in known}, **overrides.pop("learner", {})}
+    if "env" in overrides:  # given options over the default ones (the skills' input size)
+        overrides["env"] = {**DEFAULT_ENV, **overrides["env"]}
     return TrainConfig(scenario=scenario, preset=preset, sac=sac, learner=learner, **{**p, **overrides})
 
 
+def check_algo_name(algo: str) -> None:
+    spec(algo)  # an unknown name: a ValueError with the nearest one
+
+
+def learner_fields(algo: str) -> set[str]:
+    return spec(algo).config_fields()
+
+
 def learner_config(cfg: TrainConfig):
-    """The algorithm's config dataclass with the run's overrides (keys it does not have are ignored:
-    presets are shared by all algorithms)."""
-    _, cfg_cls, fixed = ALGOS[cfg.algo]
-    names = {f.name for f in dataclasses.fields(cfg_cls)}
-    return cfg_cls(**{k: v for k, v in {**fixed, **cfg.learner}.items() if k in names})
+    """The algorithm's config dataclass with the run's overrides; a key it does not have is a
+    ValueError naming it, the nearest valid one and the valid ones."""
+    method = spec(cfg.algo)
+    names = method.config_fields()
+    unknown = set(cfg.learner) - names
+    if unknown:
+        raise ValueError(unknown_names(unknown, names, f"{cfg.algo} learner option(s)"))
+    return method.config(cfg.learner)
 
 
 def config_to_json(cfg: TrainConfig) -> dict:
@@ -141,12 +163,14 @@ def env_resolved(cfg: TrainConfig) -> dict:
 
 
 def config_from_json(d: dict) -> TrainConfig:
+    """A run's config.json as a TrainConfig (the fields older runs lack as they trained them,
+    ``hero_sumo.rundir.LEGACY_DEFAULTS``; the resolved records it also holds are not read back)."""
     names = {f.name for f in dataclasses.fields(TrainConfig)}
-    d = {k: v for k, v in d.items() if k in names}
-    d.setdefault("curriculum", "none")  # a run of before 0.3: no curriculum, no floor, whatever today's defaults
-    d.setdefault("explore_floor", [0.0, 0.0, 0.5])
-    d.setdefault("select_top", 0)  # before 0.3.2: best.pt was the best periodic validation
+    d = with_legacy_defaults({k: v for k, v in d.items() if k in names})
     d["sac"] = SACConfig(**d["sac"])
+    if d.get("algo", "hero") in algos():  # older runs kept a preset's learner options their algorithm lacks
+        known = learner_fields(d.get("algo", "hero"))
+        d["learner"] = {k: v for k, v in d.get("learner", {}).items() if k in known}
     return TrainConfig(**d)
 
 
@@ -217,7 +241,7 @@ def portable_config(d: dict, run_dir: Path) -> dict:
 def load_run_config(run_dir) -> TrainConfig:
     """A run directory's config.json, its paths found for where the run directory is now."""
     run_dir = Path(run_dir)
-    f = run_dir / "config.json"
+    f = RunDir(run_dir).config
     if not f.is_file():
         raise FileNotFoundError(f"{f}: not a run directory (no config.json)")
     try:

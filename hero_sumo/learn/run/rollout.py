@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hero_sumo.learn.algos import ALGOS
 from hero_sumo.learn.buffers import SMDPAccumulator
 from hero_sumo.learn.features import obs_dim_of, onehots
+from hero_sumo.learn.registry import spec
 from hero_sumo.learn.run.config import TrainConfig, learner_config
 from hero_sumo.learn.run.curriculum import EpisodePlan
 from hero_sumo.learn.skills import LearnedSkills
@@ -47,7 +47,7 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
     rule = RulePolicy() if scripted else None
     kept = {a for a in agents if a not in scripted or plan.store_scripted}  # whose transitions are stored
     m = len(agents) - 1
-    per_decision = getattr(learner, "discount_unit", "option_duration") == "decision"
+    per_decision = learner.discount_unit == "decision"
     spo = 1 if per_decision else env.unwrapped.option_cfg.duration_steps
     acc = {a: SMDPAccumulator(learner.cfg.gamma, spo) for a in agents}
     flat = {a: learner.featurize(obs[a]) for a in agents}
@@ -64,7 +64,7 @@ def run_episode(env, learner, seed: int | None, explore: bool, train: bool, teac
             actions = learner.act(flat, learning, explore) if learning else {}
             if len(learning) < len(deciding):
                 actions.update({a: int(o) for a, o in env.outer_names(rule(env)).items() if a in scripted and a in deciding})
-        logp = getattr(learner, "last_logp", None) or {}  # the behaviour policy's, for on-policy learners
+        logp = learner.last_logp or {}  # the behaviour policy's, for on-policy learners
         running.update(actions)
         all_obs = np.concatenate([flat[b] for b in agents])  # centralised learners' state: everyone's latest view
         joint = np.array([running[b] for b in agents], np.int64)
@@ -104,7 +104,7 @@ def evaluate_policy(env, learner, seeds) -> tuple[dict, list[dict]]:
 
 
 def make_learner(cfg: TrainConfig, env):
-    algo_cls = ALGOS[cfg.algo][0]
+    algo_cls = spec(cfg.algo).learner_class()
     lcfg = learner_config(cfg)
     obs_dim = obs_dim_of(env.observation_space(env.possible_agents[0]), lcfg.lidar_sectors)
     learner = algo_cls(env.possible_agents, obs_dim, lcfg, seed=cfg.seed)

@@ -8,10 +8,12 @@ last checkpoint are dropped first (atomically), so a resumed run has no duplicat
 from __future__ import annotations
 
 import csv
-import os
+import io
 from pathlib import Path
 
 import numpy as np
+
+from hero_sumo.rundir import RunDir, atomic_text
 
 METRIC_FIELDS = ["stage", "episode", "reward", "collision", "success", "off_road", "mean_speed", "length", "time_s",
                  "worker_failed", "critic_loss", "actor_loss", "opp_loss", "opp_acc", "policy_entropy", "epsilon", "value_loss",
@@ -54,11 +56,12 @@ class RunLog:
     """metrics.csv, validation.csv and TensorBoard of one run directory."""
 
     def __init__(self, run_dir: Path):
-        self.metrics = _Csv(run_dir / "metrics.csv", METRIC_FIELDS)
-        self.validation = _Csv(run_dir / "validation.csv", VALIDATION_FIELDS)
+        run = RunDir(run_dir)
+        self.metrics = _Csv(run.metrics, METRIC_FIELDS)
+        self.validation = _Csv(run.validation, VALIDATION_FIELDS)
         from torch.utils.tensorboard import SummaryWriter
 
-        self.tb = SummaryWriter(str(run_dir / "tb"))
+        self.tb = SummaryWriter(str(run.tb))
 
     def row(self, row: dict) -> None:
         """One episode."""
@@ -84,19 +87,21 @@ class RunLog:
 
 def truncate_rows(path: Path, keep) -> None:
     """Keep only the rows for which ``keep(row)`` holds (rewritten atomically), e.g. the rows up
-    to the last checkpoint before a resume."""
+    to the last checkpoint before a resume. A last row cut short (no line end: the process was
+    killed while writing it) is dropped whatever ``keep`` says."""
     if not path.exists():
         return
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        fields = reader.fieldnames or []
-        rows = [r for r in reader if keep(r)]
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, path)
+    text = path.read_text()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    fields = reader.fieldnames or []
+    rows = [r for r in reader if None not in r.values() and None not in r and keep(r)]
+    out = io.StringIO(newline="")
+    w = csv.DictWriter(out, fieldnames=fields)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_text(path, out.getvalue())
 
 
 def read_rows(path: Path, stage: str | None = None) -> list[dict]:
@@ -124,8 +129,9 @@ def plot_curves(run_dir) -> Path:
     import matplotlib.pyplot as plt
 
     run_dir = Path(run_dir)
-    rows = read_rows(run_dir / "metrics.csv", "option")
-    val = [(int(r["episode"]), float(r["val_success"])) for r in read_rows(run_dir / "validation.csv", "option")]
+    run = RunDir(run_dir)
+    rows = read_rows(run.metrics, "option")
+    val = [(int(r["episode"]), float(r["val_success"])) for r in read_rows(run.validation, "option")]
     fig, axes = plt.subplots(1, 5, figsize=(20, 3.2))
     if rows:
         ep = np.array([int(r["episode"]) for r in rows])
@@ -148,7 +154,7 @@ def plot_curves(run_dir) -> Path:
                 ax.plot(*zip(*sorted(val), strict=True), "o-", label="validation (greedy)")
                 ax.legend(fontsize=7)
     fig.tight_layout()
-    out = run_dir / "curves.png"
+    out = run.curves
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return out

@@ -15,12 +15,14 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-from hero_sumo.learn.checkpoints import atomic_json, atomic_save, safe_load
+from hero_sumo import rundir
+from hero_sumo.learn.checkpoints import atomic_save, safe_load
 from hero_sumo.learn.run.config import SELECT_SEED0, TrainConfig
 from hero_sumo.learn.run.curriculum import last_scripted_episode
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env
 from hero_sumo.learn.run.runlog import validation_row
 from hero_sumo.learn.run.threads import beside
+from hero_sumo.rundir import RunDir, atomic_json
 
 
 def first_candidate_episode(cfg: TrainConfig) -> int:
@@ -44,15 +46,16 @@ class Candidates:
     earlier first among equal scores, as the periodic ``best.pt`` is chosen: the first is that one),
     one file each in ``checkpoints/candidates/``."""
 
-    def __init__(self, ckpt_dir: Path, keep: int):
-        self.dir, self.keep = Path(ckpt_dir) / "candidates", int(keep)
+    def __init__(self, run_dir, keep: int):
+        self.run, self.keep = RunDir(run_dir), int(keep)
         self.index: dict[int, float] = {}  # episode -> score
-        for f in sorted(self.dir.glob("ep-*.pt")) if self.dir.is_dir() else []:
+        folder = self.run.candidates
+        for f in sorted(folder.glob("ep-*.pt")) if folder.is_dir() else []:
             state = safe_load(f)
             self.index[int(state["episode"])] = float(state["score"])
 
     def _file(self, episode: int) -> Path:
-        return self.dir / f"ep-{episode:06d}.pt"
+        return self.run.candidate(episode)
 
     def ranked(self) -> list[int]:
         return sorted(self.index, key=lambda e: (-self.index[e], e))
@@ -67,13 +70,13 @@ class Candidates:
         atomic_save({**checkpoint, "score": score}, self._file(episode))
         for dropped in self.ranked()[self.keep:]:
             del self.index[dropped]
-            self._file(dropped).unlink(missing_ok=True)
+            rundir.remove(self._file(dropped))
 
     def retain(self, validated: set[int]) -> None:
         """On resume: forget the candidates of validations the resumed run will repeat."""
         for episode in [e for e in self.index if e not in validated]:
             del self.index[episode]
-            self._file(episode).unlink(missing_ok=True)
+            rundir.remove(self._file(episode))
 
     def files(self) -> list[Path]:
         return [self._file(e) for e in self.ranked()]
@@ -111,14 +114,15 @@ def select_best(run_dir: Path, cfg: TrainConfig, skills_path: Path, log=None) ->
     """Validate the candidates and the last checkpoint again on ``cfg.select_episodes`` episodes
     (seeds ``SELECT_SEED0``+); write the best of them as ``best.pt`` and the record as
     ``selection.json``. Nothing to choose between (selection off, or one checkpoint): None."""
-    ckpts = Path(run_dir) / "checkpoints"
-    if cfg.select_top <= 0 or cfg.select_episodes <= 0 or not (ckpts / "last.pt").exists():
+    run = RunDir(run_dir)
+    ckpts = run.checkpoints
+    if cfg.select_top <= 0 or cfg.select_episodes <= 0 or not run.last.exists():
         return None
-    candidates = Candidates(ckpts, cfg.select_top)
+    candidates = Candidates(run, cfg.select_top)
     files = candidates.files()
-    last_episode = int(safe_load(ckpts / "last.pt")["episode"])
+    last_episode = int(safe_load(run.last)["episode"])
     if last_episode not in candidates.index:
-        files.append(ckpts / "last.pt")
+        files.append(run.last)
     if len(files) < 2:
         return None
     results = _validate_in_two(cfg, str(skills_path), [str(f) for f in files])
@@ -128,11 +132,11 @@ def select_best(run_dir: Path, cfg: TrainConfig, skills_path: Path, log=None) ->
     i = max(range(len(rows)), key=lambda k: (rows[k]["score"], rows[k]["episode"]))
     chosen = rows[i]
     atomic_save({"algo": states[i]["algo"], "episode": chosen["episode"], "best": chosen["score"],
-                 "selected_from": chosen["checkpoint"], "learner": states[i]["learner"]}, ckpts / "best.pt")
+                 "selected_from": chosen["checkpoint"], "learner": states[i]["learner"]}, run.best)
     record = {"episodes": cfg.select_episodes, "seeds": [SELECT_SEED0, SELECT_SEED0 + cfg.select_episodes - 1],
               "select_from": cfg.select_from, "first_candidate_episode": first_candidate_episode(cfg),
               "chosen_episode": chosen["episode"], "candidates": rows}
-    atomic_json(record, Path(run_dir) / "selection.json")
+    atomic_json(record, run.selection)
     if log is not None:
         for r in rows:
             log.val_row(validation_row("select", r["episode"], r, r["score"], chosen["score"]))

@@ -1,19 +1,6 @@
 """The two-stage loop (paper §III, Fig. 2): skills first (SAC, single-robot scenario), then the
-high level on the frozen skills. Run directories, checkpoints, resume, evaluation.
-
-A run directory holds:
-  config.json          the whole configuration
-  metrics.csv          one row per episode of each stage (stage, episode, reward, collision, ..., losses)
-  validation.csv       one row per greedy validation of stage 2 (checkpoint selection)
-  skills_selection.json  stage 1's choice between the cloned and the final skills, with their scores
-  tb/                  TensorBoard events
-  skills.pt            the stage-1 skills (small)
-  checkpoints/         last.pt and best.pt (small: networks and counters), resume.pt (+ replay buffers),
-                       candidates/ (the best few by validation, for selection.py's second look)
-  selection.json       that second look: the candidates and the last checkpoint on fresh validation episodes
-  eval.json            greedy evaluation of best.pt on fixed evaluation seeds (written last: the run is complete)
-  eval_last.json       the same for last.pt
-  curves.png           learning curves
+high level on the frozen skills, into a run directory (its layout: ``hero_sumo.rundir``), with
+checkpoints and resume; the evaluation at the end is ``hero_sumo.learn.run.evaluation``'s.
 
 Stage 2 runs its episodes in ``cfg.workers`` rollout processes that step while the learner updates
 (workers.RolloutCollector), or with ``workers=0`` all in this process; episode e's environment
@@ -22,26 +9,15 @@ seed is ``episode_seed(cfg.seed, e)`` either way.
 
 from __future__ import annotations
 
-import functools
 import io
-import json
 import math
-import os
-import shutil
 import time
 from pathlib import Path
 
 import torch
 
-from hero_sumo.learn.algos import ALGOS
-from hero_sumo.learn.checkpoints import (
-    NonFiniteLoss,
-    atomic_json,
-    atomic_save,
-    check_finite,
-    checkpoint_file,
-    safe_load,
-)
+from hero_sumo import rundir
+from hero_sumo.learn.checkpoints import NonFiniteLoss, atomic_save, check_finite, safe_load
 from hero_sumo.learn.run.config import (
     EVAL_SEED0,
     PRESETS,
@@ -50,22 +26,22 @@ from hero_sumo.learn.run.config import (
     TrainConfig,
     config_to_json,
     episode_seed,
-    find_path,
     load_run_config,
     make_config,
     portable_config,
-    portable_path,
     skills_scenario_for,
 )
 from hero_sumo.learn.run.curriculum import episode_plan
+from hero_sumo.learn.run.evaluation import evaluate_checkpoints, save_policy
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env, run_episode
 from hero_sumo.learn.run.runlog import RunLog, plot_curves, truncate_rows, validation_row
 from hero_sumo.learn.run.selection import Candidates, first_candidate_episode, select_best
 from hero_sumo.learn.run.selection import checkpoint_score as _score
-from hero_sumo.learn.run.threads import beside, one_thread
+from hero_sumo.learn.run.threads import one_thread
 from hero_sumo.learn.run.validation import InlineValidation, ValidationWorker
 from hero_sumo.learn.run.workers import RayCollector, RolloutCollector, snapshot
 from hero_sumo.learn.skills import evaluate_skills, load_skills, save_skills, train_skills
+from hero_sumo.rundir import RunDir, atomic_json
 
 
 def _close(*closables) -> None:
@@ -74,18 +50,21 @@ def _close(*closables) -> None:
             closable.close()
 
 
-def _prepare(cfg: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
+def _prepare(cfg: TrainConfig, run: RunDir, resume: bool) -> TrainConfig:
     """The run's config: the saved one when resuming (a new ``episodes`` extends it), else ``cfg``,
     written to config.json."""
     if resume:
-        if not (run_dir / "config.json").exists():
-            raise FileNotFoundError(f"{run_dir}: nothing to resume (no config.json); start the run without --resume")
-        saved = load_run_config(run_dir)
+        if not run.has_config():
+            raise FileNotFoundError(f"{run.path}: nothing to resume (no {rundir.CONFIG}); start the run without --resume")
+        saved = load_run_config(run.path)
+        if saved.algo != cfg.algo:
+            raise ValueError(f"{run.config}: the run trains {saved.algo}; resume it with --algo {saved.algo} or "
+                             "choose another --run-dir")
         saved.episodes = cfg.episodes
         return saved
-    if (run_dir / "metrics.csv").exists():
-        raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --run-dir")
-    atomic_json(portable_config(config_to_json(cfg), run_dir), run_dir / "config.json")
+    if run.is_started():
+        raise FileExistsError(f"{run.path} already holds a run; pass --resume to continue it or choose another --run-dir")
+    atomic_json(portable_config(config_to_json(cfg), run.path), run.config)
     return cfg
 
 
@@ -102,7 +81,7 @@ def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0:
 
     def log_skill(row):
         if row.get("phase") == "select":  # the choice between the cloned and the final skills
-            atomic_json({k: v for k, v in row.items() if k not in ("stage", "phase")}, run_dir / "skills_selection.json")
+            atomic_json({k: v for k, v in row.items() if k not in ("stage", "phase")}, RunDir(run_dir).skills_selection)
             return
         log.row({**row, "time_s": time.perf_counter() - t0})
         bar.set_postfix(dev=f"{row.get('mean_abs_deviation', 0):.3f}", lc=row.get("lane_change_success", 0))
@@ -111,33 +90,39 @@ def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0:
                          env_kw=cfg.skills_env)
     bar.close()
     skill_eval = evaluate_skills(sc, agent, episodes=cfg.sac.eval_episodes)
-    save_skills(agent, run_dir / "skills.pt", {"eval": skill_eval, "scenario": sc})
-    atomic_json(skill_eval, run_dir / "skills_eval.json")
+    save_skills(agent, RunDir(run_dir).skills, {"eval": skill_eval, "scenario": sc})
+    atomic_json(skill_eval, RunDir(run_dir).skills_eval)
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True,
           skills_only: bool = False) -> dict:
     """Both stages (or stage 2 with ``cfg.skills_file``, or stage 1 alone with ``skills_only``);
-    returns the evaluation metrics (of the skills with ``skills_only``)."""
+    returns the evaluation metrics (of the skills with ``skills_only``). One process at a time
+    trains a run directory: a second is refused (:class:`hero_sumo.rundir.RunLocked`)."""
+    one_thread()
+    run = RunDir(run_dir)
+    with run.lock():
+        return _train(cfg, run, resume, progress, skills_only)
+
+
+def _train(cfg: TrainConfig, run: RunDir, resume: bool, progress: bool, skills_only: bool) -> dict:
     from tqdm import tqdm
 
-    one_thread()
-    run_dir = Path(run_dir)
-    ckpt_dir = run_dir / "checkpoints"
-    run_dir.mkdir(parents=True, exist_ok=True)
-    cfg = _prepare(cfg, run_dir, resume)
+    run_dir = run.path
+    cfg = _prepare(cfg, run, resume)
     torch.manual_seed(cfg.seed)
 
-    resume_state = safe_load(ckpt_dir / "resume.pt") if resume and (ckpt_dir / "resume.pt").exists() else None
-    skills_path = run_dir / "skills.pt"
+    resume_state = safe_load(run.resume) if resume and run.resume.exists() else None
+    if resume_state is not None and resume_state.get("learner_algo", cfg.algo) != cfg.algo:
+        raise ValueError(f"{run.resume}: a checkpoint of {resume_state['learner_algo']}, where {run.config} says {cfg.algo}")
+    skills_path = run.skills
     if cfg.skills_file and not skills_path.exists():  # a run directory carries the skills it used
-        shutil.copyfile(cfg.skills_file, skills_path.with_suffix(".pt.tmp"))
-        os.replace(skills_path.with_suffix(".pt.tmp"), skills_path)
+        rundir.write_with_digest(skills_path, rundir.verified_bytes(cfg.skills_file))
     done = resume_state["episode"] if resume_state else 0
     validated = set(resume_state.get("validated", [])) if resume_state else set()
     keep_stage = {"skills": 10**9 if skills_path.exists() else 0, "option": done, "warm_start": 10**9 if done else 0}
-    truncate_rows(run_dir / "metrics.csv", lambda r: r["stage"] in keep_stage and int(r["episode"]) <= keep_stage[r["stage"]])
-    truncate_rows(run_dir / "validation.csv", lambda r: (r["stage"] == "warm_start" and done > 0)
+    truncate_rows(run.metrics, lambda r: r["stage"] in keep_stage and int(r["episode"]) <= keep_stage[r["stage"]])
+    truncate_rows(run.validation, lambda r: (r["stage"] == "warm_start" and done > 0)
                   or (r["stage"] == "option" and int(r["episode"]) in validated))
     log = RunLog(run_dir)
     t0 = time.perf_counter()
@@ -149,8 +134,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
             _stage_one(cfg, run_dir, log, progress, t0)
             timings["stage1_s"] = time.perf_counter() - t0
         if skills_only:
-            result = {"skills": str(skills_path), **json.loads((run_dir / "skills_eval.json").read_text()), "timings": timings}
-            atomic_json(result, run_dir / "skills_eval.json")
+            result = {"skills": str(skills_path), **run.read_json(rundir.SKILLS_EVAL), "timings": timings}
+            atomic_json(result, run.skills_eval)
             return result
         skills_agent = load_skills(skills_path)
 
@@ -171,7 +156,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
             validator = InlineValidation(option_env(None, skills_agent, cfg, seed=VAL_SEED0, sumo_backend="process"),
                                          learner, cfg)
 
-        candidates = Candidates(ckpt_dir, cfg.select_top)
+        candidates = Candidates(run, cfg.select_top)
         candidates.retain(validated)
         first_candidate = first_candidate_episode(cfg)
 
@@ -184,7 +169,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
                     candidates.offer(ep, score, _checkpoint(cfg, state, ep, score))
                     if score > best:
                         best = score
-                        atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "best.pt")
+                        atomic_save(_checkpoint(cfg, state, ep, best), run.best)
                 validated.add(ep)
                 log.val_row(validation_row("option", ep, val, score, best, time_s=time.perf_counter() - t0))
 
@@ -218,11 +203,11 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
                             coll=f"{sum(e['collision'] for e in recent) / len(recent):.2f}")
             if ep % cfg.checkpoint_every == 0 or ep == cfg.episodes:
                 state = learner.state_dict(with_buffers=False)
-                atomic_save(_checkpoint(cfg, state, ep, best), ckpt_dir / "last.pt")
+                atomic_save(_checkpoint(cfg, state, ep, best), run.last)
                 atomic_save({"learner": learner.state_dict(with_buffers=True), "episode": ep, "best": best,
                              "torch_rng": torch.get_rng_state(), "validated": sorted(validated),
                              "in_flight": collector.in_flight() if collector is not None else None,
-                             "pending_val": sorted(validator.pending.items())}, ckpt_dir / "resume.pt")
+                             "pending_val": sorted(validator.pending.items())}, run.resume)
         take_validations(validator.drain())
         bar.close()
         timings["stage2_s"] = time.perf_counter() - t1
@@ -239,14 +224,14 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
     # ---- evaluation -----------------------------------------------------------------------
     if cfg.eval_episodes == 0:  # a tuning run: its validations are what counts
         result = {"algo": cfg.algo, "episodes": 0, "timings": timings}
-        atomic_json(result, run_dir / "eval.json")
+        atomic_json(result, run.eval)
         return result
     result, last = evaluate_checkpoints(run_dir, cfg, skills_agent)
     result["timings"] = timings
-    _save_policy(learner, ckpt_dir)
+    save_policy(learner, run_dir)
     if last is not None:  # the last checkpoint too: a comparison reports both
-        atomic_json(last, run_dir / "eval_last.json")
-    atomic_json(result, run_dir / "eval.json")  # last: its presence marks the run complete
+        atomic_json(last, run.eval_last)
+    atomic_json(result, run.eval)  # last: its presence marks the run complete
     plot_curves(run_dir)
     return result
 
@@ -282,118 +267,9 @@ def _warm_start(cfg: TrainConfig, env, learner, skills_agent, log: RunLog, t0: f
                  "time_s": time.perf_counter() - t0})
 
 
-def _save_policy(learner, ckpt_dir: Path) -> None:
-    """checkpoints/policy.pt: the evaluated checkpoint's greedy policy alone (tens of KB, committed with
-    a series so that every run can be evaluated again from a clone)."""
-    best = checkpoint_file(ckpt_dir.parent, "best")
-    state = safe_load(best)
-    learner.load_state_dict(state["learner"])
-    atomic_save({"algo": state["algo"], "episode": state["episode"], "best": state.get("best"), "from": best.name,
-                 "learner": learner.policy_state()}, ckpt_dir / "policy.pt")
-
-
 def _checkpoint(cfg: TrainConfig, learner_state: dict, episode: int, best: float) -> dict:
     return {"algo": cfg.algo, "episode": episode, "best": best, "learner": learner_state}
 
 
-def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = None, cfg: TrainConfig | None = None,
-                         skills_agent=None) -> dict:
-    """The rule policy on the run's learned skills and the same evaluation seeds: the reference row."""
-    from hero_sumo.envs.policies import run_episodes
-    from hero_sumo.task.controllers import RulePolicy, rule_settings
 
-    run_dir = Path(run_dir)
-    cfg = cfg or load_run_config(run_dir)
-    skills = skills_agent or load_skills(run_skills(run_dir, cfg))
-    env = option_env(scenario or cfg.scenario, skills, cfg, seed=EVAL_SEED0, names=trained_agents(cfg, scenario))
-    try:
-        metrics, _ = run_episodes(env, RulePolicy(), range(EVAL_SEED0, EVAL_SEED0 + episodes))
-    finally:
-        env.close()
-    return {"algo": "rule", "scenario": portable_path(str(scenario or cfg.scenario), run_dir), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1],
-            "rule": rule_settings(), **metrics}
-
-
-def load_policy(run_dir, cfg: TrainConfig, skills_agent, checkpoint: str = "best", scenario: str | None = None,
-                **env_extra):
-    """A run's checkpoint in an option env on its scenario (or ``scenario``), the learners matched to
-    the agents it was trained as: (env, learner, checkpoint file, checkpoint state). The caller
-    closes the env."""
-    ckpt = checkpoint_file(run_dir, checkpoint)
-    state = safe_load(ckpt)
-    env = option_env(scenario or cfg.scenario, skills_agent, cfg, seed=EVAL_SEED0, names=trained_agents(cfg, scenario),
-                     **env_extra)
-    try:
-        learner = make_learner(cfg, env)
-        learner.load_state_dict(state["learner"])
-    except BaseException:
-        env.close()
-        raise
-    return env, learner, ckpt, state
-
-
-def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg: TrainConfig | None = None,
-                 skills_agent=None, checkpoint: str = "best") -> dict:
-    """Greedy evaluation of a run's best (else last) checkpoint on the fixed evaluation seeds."""
-    run_dir = Path(run_dir)
-    cfg = cfg or load_run_config(run_dir)
-    skills_agent = skills_agent or load_skills(run_skills(run_dir, cfg))
-    env, learner, ckpt, state = load_policy(run_dir, cfg, skills_agent, checkpoint, scenario)
-    try:
-        metrics, _ = evaluate_policy(env, learner, range(EVAL_SEED0, EVAL_SEED0 + episodes))
-    finally:
-        env.close()
-    return {"algo": cfg.algo, "checkpoint": ckpt.name, "checkpoint_episode": state["episode"],
-            "scenario": portable_path(str(scenario or cfg.scenario), run_dir), "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1], **metrics}
-
-
-def evaluate_checkpoints(run_dir: Path, cfg: TrainConfig, skills_agent) -> tuple[dict, dict | None]:
-    """``evaluate_run`` of best.pt and, with ``cfg.eval_last``, of last.pt. When both are of the same
-    episode they hold the same weights (the last validation's snapshot and the checkpoint are taken
-    after the same updates), and one evaluation serves both; otherwise last.pt is
-    evaluated in a second process while this one evaluates best.pt, so the evaluation does not leave
-    a core idle. Each evaluation is its own env on the fixed evaluation seeds, wherever it runs."""
-    if not cfg.eval_last:
-        return evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent), None
-    ckpts = run_dir / "checkpoints"
-    best_file = ckpts / "best.pt" if (ckpts / "best.pt").exists() else ckpts / "last.pt"
-    last_state = safe_load(ckpts / "last.pt")
-    if safe_load(best_file)["episode"] == last_state["episode"]:
-        best = evaluate_run(run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent)
-        return best, {**best, "checkpoint": "last.pt", "checkpoint_episode": last_state["episode"]}
-    return beside(functools.partial(evaluate_run, run_dir, episodes=cfg.eval_episodes, cfg=cfg, skills_agent=skills_agent),
-                  functools.partial(evaluate_run, run_dir, cfg.eval_episodes, None, cfg, None, "last"))
-
-
-def trained_agents(cfg: TrainConfig, instead: str | None = None) -> list[str]:
-    """The agents a run's policy was trained as: its first scenario's learners. Where that scenario
-    is no longer to be found and the run is evaluated on ``instead``, that one's learners (in order)."""
-    from hero_sumo.sim.scenario import ScenarioError, load_scenario
-
-    try:
-        return list(load_scenario(cfg.scenario).learner_ids)
-    except ScenarioError:
-        if instead is None:
-            raise
-        return list(load_scenario(instead).learner_ids)
-
-
-def run_skills(run_dir, cfg: TrainConfig) -> Path:
-    """The skills a run used: its own copy, else the file config.json names, found as ``find_path``
-    finds it (a committed series read from a clone at another path: results/merge/skills/set-0/skills.pt)."""
-    run_dir = Path(run_dir).resolve()
-    own = run_dir / "skills.pt"
-    if own.exists():
-        return own
-    if not cfg.skills_file:
-        raise FileNotFoundError(f"{own}: the run has no skills.pt and its config.json names no skills_file")
-    found = Path(find_path(cfg.skills_file, run_dir))
-    if found.is_file():
-        return found
-    raise FileNotFoundError(f"{cfg.skills_file}: the skills this run used (config.json skills_file) are not here and no "
-                            f"file with its trailing path exists above {run_dir}; copy them to {own} (or pass --skills)")
-
-
-
-__all__ = ["ALGOS", "EVAL_SEED0", "PRESETS", "NonFiniteLoss", "TrainConfig", "evaluate_rule_policy", "evaluate_run",
-           "make_config", "plot_curves", "run_skills", "train"]
+__all__ = ["EVAL_SEED0", "PRESETS", "NonFiniteLoss", "TrainConfig", "make_config", "plot_curves", "train"]

@@ -37,34 +37,18 @@ from hero_sumo.learn.run.threads import one_thread
 
 
 class _Recorder:
-    """Stands in for the learner inside a worker: acts with a local copy, records what to store."""
+    """Stands in for the learner inside a worker: what it stores is recorded (and sent to the
+    trainer's learner); everything else is the local copy's, which acts."""
 
     def __init__(self, learner):
-        self.learner = learner
-        self.cfg = learner.cfg
-        self.records: list[tuple] = []
+        object.__setattr__(self, "learner", learner)
+        object.__setattr__(self, "records", [])
 
-    def featurize(self, o):
-        return self.learner.featurize(o)
+    def __getattr__(self, name):
+        return getattr(self.learner, name)
 
-    def act(self, obs, deciding, explore):
-        return self.learner.act(obs, deciding, explore)
-
-    @property
-    def option_floor(self):
-        return self.learner.option_floor
-
-    @option_floor.setter
-    def option_floor(self, eps: float):  # the episode's plan sets it on the local copy that acts
-        self.learner.option_floor = eps
-
-    @property
-    def last_logp(self):
-        return getattr(self.learner, "last_logp", None)
-
-    @property
-    def discount_unit(self):
-        return getattr(self.learner, "discount_unit", "option_duration")
+    def __setattr__(self, name, value):  # the episode's plan sets option_floor on the copy that acts
+        setattr(self.learner, name, value)
 
     def store(self, agent, tr):
         self.records.append(("store", agent, tr))
@@ -83,7 +67,8 @@ class _Recorder:
         return {}
 
     def flush(self) -> list[tuple]:
-        out, self.records = self.records, []
+        out = self.records
+        object.__setattr__(self, "records", [])
         return out
 
 

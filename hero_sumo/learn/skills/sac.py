@@ -33,7 +33,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from hero_sumo.learn.buffers import ReplayBuffer
-from hero_sumo.learn.checkpoints import atomic_save, safe_load
+from hero_sumo.learn.checkpoints import CorruptCheckpoint, atomic_save, safe_load
 from hero_sumo.learn.networks import ConvEncoder, mlp, polyak_update, random_shift
 from hero_sumo.learn.skills.mapping import (
     EXTRAS,
@@ -231,9 +231,22 @@ def save_skills(agent: SkillAgent, path, extra: dict | None = None) -> None:
 
 
 def load_skills(path) -> SkillAgent:
+    """The frozen skills of a skills file (a run's skills.pt); anything else is a
+    :class:`CorruptCheckpoint` naming the file and what it holds instead."""
     state = safe_load(path)
-    cfg = SACConfig(**state["sac_config"])
-    agent = SkillAgent(cfg)
-    agent.encoder.load_state_dict(state["encoder"])
-    agent.actor.load_state_dict(state["actor"])
+    missing = [k for k in ("sac_config", "encoder", "actor") if not isinstance(state, dict) or k not in state]
+    if missing:
+        what = ("a policy checkpoint" if isinstance(state, dict) and "learner" in state else
+                f"keys {', '.join(sorted(map(str, state))[:6])}" if isinstance(state, dict) else type(state).__name__)
+        raise CorruptCheckpoint(f"{path}: not a skills file (no {', '.join(missing)}; it holds {what}); "
+                                "pass a run's skills.pt")
+    try:
+        cfg = SACConfig(**state["sac_config"])
+        agent = SkillAgent(cfg)
+        agent.encoder.load_state_dict(state["encoder"])
+        agent.actor.load_state_dict(state["actor"])
+    except (TypeError, ValueError, RuntimeError, KeyError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CorruptCheckpoint(f"{path}: a skills file this version cannot read ({first}); train the skills again "
+                                "or pass another skills.pt") from None
     return agent.eval()
