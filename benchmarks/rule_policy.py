@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     if args.skills and not Path(args.skills).is_file():
         print(f"error: {args.skills}: skills file not found", file=sys.stderr)
         return 2
-    from hero_sumo.envs import make_config as make_env_config
+    from hero_sumo.envs import env_config as make_env_config
     from hero_sumo.task.controllers import RuleConfig, rule_settings
     from hero_sumo.train import parse_assignments
 

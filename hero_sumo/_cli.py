@@ -1,9 +1,16 @@
 """What the commands share, and nothing of the package: one help formatter, so every command's
-``--help`` keeps its description's layout and shows each option's default."""
+``--help`` keeps its description's layout and shows each option's default; the nearest valid name
+for a mistyped one; the TOML reader of this Python."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+
+if sys.version_info >= (3, 11):
+    import tomllib  # noqa: F401 - the TOML reader the package uses
+else:  # Python 3.10
+    import tomli as tomllib  # noqa: F401
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):

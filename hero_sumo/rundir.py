@@ -129,8 +129,13 @@ class RunDir:
         return self.config.is_file()
 
     def is_started(self) -> bool:
-        """Training has written its first row: a new run here needs ``--resume`` or another folder."""
-        return self.metrics.exists()
+        """Training has written its first episode's row: a new run here needs ``--resume`` or another
+        folder (a start that failed before it, e.g. on a scenario SUMO refused, can simply be tried again)."""
+        try:
+            with open(self.metrics, newline="") as fh:
+                return sum(1 for line in fh if line.strip()) > 1
+        except OSError:
+            return False
 
     def is_complete(self) -> bool:
         """config.json and eval.json: eval.json is written last, so its presence marks the end."""

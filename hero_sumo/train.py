@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
 def config_from_args(args):
     """The run's TrainConfig from the command line; every mistake a user can make here raises
     ScenarioError, FileNotFoundError or ValueError with the fix, before anything is written."""
-    from hero_sumo.envs import make_config as env_config
+    from hero_sumo.envs import env_config
     from hero_sumo.learn.run.config import learner_config, make_config
     from hero_sumo.learn.run.config_file import read_config_file
 
@@ -174,6 +174,10 @@ def config_from_args(args):
         SACConfig(**overrides["sac"])  # its own checks (lane_cue)
     cfg = make_config(args.scenario, preset, **overrides)
     learner_config(cfg)  # an option the algorithm does not have: a ValueError with the nearest one
+    if args.skills:
+        from hero_sumo.learn.skills import load_skills
+
+        load_skills(args.skills)  # a damaged file, or another kind of file: refused before anything is written
     return cfg
 
 
@@ -182,6 +186,8 @@ def main(argv=None) -> int:
     from hero_sumo.learn.checkpoints import CorruptCheckpoint, NonFiniteLoss
     from hero_sumo.learn.run.trainer import train
     from hero_sumo.learn.run.workers import WorkersFailing
+    from hero_sumo.rundir import RunLocked
+    from hero_sumo.sim.sumo import SumoError
 
     try:
         cfg = config_from_args(args)  # bad input fails here, before anything is written
@@ -191,8 +197,17 @@ def main(argv=None) -> int:
     run_dir = args.run_dir or f"runs/{Path(cfg.scenario).stem}-{cfg.algo}-{cfg.preset}-s{cfg.seed}"
     try:
         result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress, skills_only=args.skills_only)
-    except (ScenarioError, FileNotFoundError, FileExistsError, CorruptCheckpoint) as exc:
+    except (ScenarioError, FileNotFoundError, FileExistsError, CorruptCheckpoint, RunLocked, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SumoError as exc:
+        print(f"error: {cfg.scenario}: SUMO stopped ({exc}); what was saved is kept in {run_dir} (--resume continues)",
+              file=sys.stderr)
+        return 2
+    except OSError as exc:  # a read-only folder, a full disk: nothing is left half-written
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}; what was saved is kept in {run_dir} (--resume continues once it "
+              "can be written)", file=sys.stderr)
         return 2
     except WorkersFailing as exc:
         print(f"error: {exc}; the last good checkpoint is kept in {run_dir}/checkpoints (--resume continues)", file=sys.stderr)

@@ -57,3 +57,15 @@ def test_the_package_face_is_lazy_and_still_gives_the_env():
             "print(before, hero_sumo.ScenarioError.__module__, env.__module__)")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[] hero_sumo.sim.scenario hero_sumo.envs"
+
+
+def test_only_the_run_directory_module_spells_a_run_directorys_file_names():
+    """hero_sumo.rundir owns the layout: no other module writes a run's file names as strings."""
+    import re
+
+    from tests.support.layers import PKG
+
+    names = r'"(config|eval|eval_last|eval_rule|metrics|validation|selection|skills_eval|skills_selection)\.(json|csv)"' \
+            r'|"(best|last|resume|policy|skills)\.pt"'
+    spelled = sorted(str(p.relative_to(PKG.parent)) for p in PKG.rglob("*.py") if re.search(names, p.read_text()))
+    assert spelled == ["hero_sumo/rundir.py"]

@@ -89,7 +89,7 @@ def _onnx(module: nn.Module, args: tuple, path: Path, inputs: list[str], outputs
 
 def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     """Write the run's high-level actors, its skills and controller.json into ``out``."""
-    from hero_sumo.envs import make_config as env_config
+    from hero_sumo.envs import env_config
     from hero_sumo.learn.checkpoints import checkpoint_file, safe_load
     from hero_sumo.learn.registry import spec
     from hero_sumo.learn.run.config import load_run_config

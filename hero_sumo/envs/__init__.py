@@ -1,14 +1,15 @@
-"""The merge task as PettingZoo environments at two levels (DESIGN §5): ``level="option"`` (the high
+"""The merge task as PettingZoo environments at two levels: ``level="option"`` (the high
 level: options in, s_h out) and ``level="skill"`` (the low level: (v, ω) in, camera out), two
-classes over one base; ``EnvConfig`` and ``make_config``; wrappers and the renderer beside them.
+classes over one base; ``EnvConfig`` and ``env_config``; wrappers and the renderer beside them.
 """
 
 from __future__ import annotations
 
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from hero_sumo.envs.actions import InvalidAction
 from hero_sumo.envs.base import HeroParallelEnv, VehicleView
-from hero_sumo.envs.config import LEVELS, EnvConfig, make_config
+from hero_sumo.envs.config import LEVELS, EnvConfig, env_config
 from hero_sumo.envs.option_level import OptionLevelEnv
 from hero_sumo.envs.skill_level import SkillLevelEnv
 
@@ -29,5 +30,5 @@ def env(scenario, level: str = "option", seed: int | None = None, render_mode: s
     return parallel_to_aec(parallel_env(scenario, level=level, seed=seed, render_mode=render_mode, **config))
 
 
-__all__ = ["LEVELS", "EnvConfig", "HeroParallelEnv", "OptionLevelEnv", "SkillLevelEnv", "VehicleView", "env",
-           "make_config", "parallel_env"]
+__all__ = ["LEVELS", "EnvConfig", "HeroParallelEnv", "InvalidAction", "OptionLevelEnv", "SkillLevelEnv", "VehicleView", "env",
+           "env_config", "parallel_env"]

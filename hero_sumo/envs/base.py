@@ -1,6 +1,6 @@
 """The PettingZoo environment's shared part: one episode of the merge task on the co-simulation.
 
-The two levels (DESIGN §5, paper §III-B, §IV) are the two subclasses: ``OptionLevelEnv``
+The two levels (paper §III-B, §IV) are the two subclasses: ``OptionLevelEnv``
 (``hero_sumo.envs.option_level``) and ``SkillLevelEnv`` (``hero_sumo.envs.skill_level``). This
 base owns what they share: the reset (start poses, roles, randomisation), the control step
 (co-simulation, option updates, rewards as named terms, the metrics), the traffic view the scripted
@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from hero_sumo.envs.config import make_config
+from hero_sumo.envs.config import env_config
 from hero_sumo.sim.cosim import CoSim
 from hero_sumo.sim.scenario import MIN_CENTRE_S, load_scenario
 from hero_sumo.sim.sensors import CameraConfig, LidarConfig
@@ -64,8 +64,9 @@ class HeroParallelEnv(ParallelEnv, abc.ABC):
     def __init__(self, scenario, seed: int | None = None, render_mode: str | None = None, skills=None, **config):
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
-        self.cfg = make_config(**config)
+        self.cfg = env_config(**config)
         self.scenario = load_scenario(scenario)
+        self.metadata = {**type(self).metadata, "name": self.scenario.task_id}  # e.g. merge-v1
         self.render_mode = render_mode
         self.geometry = self.scenario.geometry
         self.dt = self.scenario.step_length

@@ -102,7 +102,7 @@ def typed_options(owner: str, values: dict, cls) -> dict:
     return {name: _typed(owner, name, value, hints[name]) for name, value in values.items()}
 
 
-def make_config(**kwargs) -> EnvConfig:
+def env_config(**kwargs) -> EnvConfig:
     """An :class:`EnvConfig` from flat ``name=value`` pairs (the reward's and the randomisation's
     names included, or ``reward=`` / ``randomisation=`` as a dict or dataclass). Unknown names and
     values of the wrong type raise before anything is built."""

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from hero_sumo.envs.actions import check_options
 from hero_sumo.envs.base import HeroParallelEnv
 from hero_sumo.task.options import N_OPTIONS, Option
 
@@ -45,12 +46,10 @@ class OptionLevelEnv(HeroParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on an episode that has ended; call reset()")
-        for a in self.agents:
-            if self._decide[a]:
-                if a not in actions:
-                    raise KeyError(f"agent {a!r} must choose an option this step (infos[{a!r}]['needs_decision'] is True)")
-                self.option_states[a] = self._begin(a, Option(int(actions[a])))
-                self.stats.add_decision(self.role(a), Option(int(actions[a])))
+        chosen = check_options(actions, [a for a in self.agents if self._decide[a]], self.possible_agents)
+        for a, o in chosen.items():  # the whole joint action was checked: now it is applied
+            self.option_states[a] = self._begin(a, Option(o))
+            self.stats.add_decision(self.role(a), Option(o))
         total = {a: 0.0 for a in self.agents}
         per_step = {a: [] for a in self.agents}  # r_h of every elapsed control step (for SMDP discounting)
         terms_sum = {a: {} for a in self.agents}

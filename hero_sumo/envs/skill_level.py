@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from hero_sumo.envs.actions import check_commands
 from hero_sumo.envs.base import HeroParallelEnv
 from hero_sumo.task import options as opt
 from hero_sumo.task.options import N_OPTIONS, Option
@@ -49,10 +50,9 @@ class SkillLevelEnv(HeroParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on an episode that has ended; call reset()")
-        cmds = {}
-        for a in self.agents:
-            v, omega = np.asarray(actions[a], dtype=float).reshape(2)
-            cmds[a] = opt.clip_to_bounds(self.option_states[a], float(v), float(omega)) if self.cfg.clip_commands else (float(v), float(omega))
+        cmds = check_commands(actions, self.agents, self.possible_agents)  # the whole joint action, before any of it
+        if self.cfg.clip_commands:
+            cmds = {a: opt.clip_to_bounds(self.option_states[a], v, omega) for a, (v, omega) in cmds.items()}
         _, r_l, terms, terminated, truncated = self._control_step(cmds)
         infos = {}
         for a in self.agents:

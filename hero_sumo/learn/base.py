@@ -172,7 +172,7 @@ class Learner(abc.ABC):
     def load_state_dict(self, state: dict) -> None:
         if "modules" not in state:
             raise ValueError(f"this checkpoint holds no 'modules' (a {self.name or type(self).__name__} checkpoint of "
-                             "hero_sumo before 0.2); train the run again with this version")
+                             "an older hero_sumo); train the run again with this version")
         saved = state["modules"]
         needed = {k: m for k, m in self.modules().items() if not state.get("policy_only") or k in self.policy_keys}
         missing = [k for k, m in needed.items() if k not in saved and not isinstance(m, torch.optim.Optimizer)]

@@ -18,19 +18,16 @@ from pathlib import Path
 
 import defusedxml.ElementTree as SafeET
 import numpy as np
-from defusedxml import DefusedXmlException
+from defusedxml import DefusedXmlException, DTDForbidden
 
+from hero_sumo.sim import scenario_guard
 from hero_sumo.sim.geometry import Lane, LaneGeometry
-from hero_sumo.sim.sumo_options import (
-    READ_FILE_TAGS,
-    WRITE_ATTRS,
-    known_sumo_options,
-    sumo_output_options,
-)
+from hero_sumo.sim.sumo_options import known_sumo_options
 
 ROLE_PARAM = "hero_sumo.role"
 DEFAULT_STEP_LENGTH = 0.2
 MAX_ROBOT_LENGTH = 1.0  # metres; a learner longer than this is almost surely SUMO's 5 m default
+MAX_LEARNERS = 64  # robots in one scenario: beyond this, building the env takes minutes and gigabytes
 
 # SUMO's defaults for vType attributes we read (passenger class).
 _VTYPE_DEFAULTS = {"length": 5.0, "width": 1.8, "maxSpeed": 55.55, "minGap": 2.5, "height": 1.5}
@@ -100,8 +97,26 @@ class Scenario:
     def learner_ids(self) -> list[str]:
         return [spec.id for spec in self.learners]
 
+    @property
+    def task_file(self) -> Path:
+        """``<name>.task.toml`` beside the .sumocfg: what the task is, and its version."""
+        return self.path.with_name(f"{self.path.stem}.task.toml")
+
+    @property
+    def task(self) -> dict:
+        """The task file's contents (``version``, ``description``); {} where there is none."""
+        return read_task_file(self.task_file)
+
+    @property
+    def task_id(self) -> str:
+        """``<name>-v<version>`` (highway-env's form): the env's metadata name and what every
+        evaluation records, so a result names the task it was measured on. A scenario without a
+        task file is version 0."""
+        return f"{self.path.stem}-v{self.task.get('version', 0)}"
+
     def sumo_args(self, seed: int, warnings: bool = False) -> list[str]:
-        """Command line for libsumo.start/load; the robot-scale settings of FACTS.md are forced."""
+        """Command line for libsumo.start/load; the settings robot-scale traffic needs are forced
+        (the step length, collision checks and lane-change resolution below)."""
         return [
             "-c", str(self.path),
             "--seed", str(int(seed)),
@@ -118,6 +133,30 @@ class Scenario:
         """A .sumocfg by path, or one of the shipped scenarios by name ("merge", see
         :func:`shipped_scenarios`)."""
         return _load(resolve_scenario(path))
+
+
+TASK_KEYS = {"version": int, "description": str}
+
+
+def read_task_file(path: Path) -> dict:
+    """A task file, checked: a table of the keys in TASK_KEYS with their types."""
+    from hero_sumo._cli import tomllib, unknown_names
+
+    if not path.is_file():
+        return {}
+    try:
+        d = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(path, f"not a valid task file ({exc})") from None
+    unknown = set(d) - set(TASK_KEYS)
+    if unknown:
+        raise ScenarioError(path, unknown_names(unknown, TASK_KEYS, "key(s)"))
+    for key, kind in TASK_KEYS.items():
+        if key in d and (not isinstance(d[key], kind) or isinstance(d[key], bool)):
+            raise ScenarioError(path, f"{key} must be {'a whole number' if kind is int else 'a string'}, got {d[key]!r}")
+    if d.get("version", 0) < 0:
+        raise ScenarioError(path, f"version must be >= 0, got {d['version']}")
+    return d
 
 
 def scenarios_dir() -> Path:
@@ -163,9 +202,12 @@ def _parse(path: Path, what: str) -> ET.Element:
     if not path.is_file():
         raise ScenarioError(path, f"{what} is not a file")
     try:
-        return SafeET.parse(path).getroot()
+        return SafeET.parse(path, forbid_dtd=True).getroot()
     except ET.ParseError as exc:
         raise ScenarioError(path, f"malformed XML in {what}: {exc}; fix the file (e.g. open it in netedit)") from None
+    except DTDForbidden:  # SUMO would open a DOCTYPE's SYSTEM file as it reads the scenario
+        raise ScenarioError(path, f"{what} has a <!DOCTYPE>, which a scenario may not use (SUMO would open the file it "
+                                  "names); remove the DOCTYPE line") from None
     except DefusedXmlException as exc:  # entity expansion, external entities: never expanded, whatever the expat
         raise ScenarioError(path, f"{what} declares XML entities or external references ({type(exc).__name__}), which a "
                                   "scenario may not use; write the values out") from None
@@ -195,11 +237,12 @@ def _load(path: Path) -> Scenario:
             if "value" not in opt.attrib:
                 raise ScenarioError(path, f"option <{opt.tag}> has no value attribute")
             options[opt.tag] = opt.get("value", "")
+    options.update(scenario_guard.options_of(root))  # an option nested inside another's element counts too
     known = known_sumo_options()
     unknown = sorted(k for k in options if k not in known)
     if unknown:
         raise ScenarioError(path, f"SUMO does not know the option(s) {', '.join(unknown)}; check the spelling (sumo --help)")
-    writers = sorted(k for k in options if k in sumo_output_options())
+    writers = scenario_guard.writing_options(options)
     if writers:
         raise ScenarioError(path, f"the option(s) {', '.join(writers)} would make SUMO write files; a scenario here only "
                                   "reads its inputs (a run records what it needs in its run directory): remove them")
@@ -229,11 +272,7 @@ def _load(path: Path) -> Scenario:
     for f in additional + route_files:
         what = "route file" if f in route_files else "additional file"
         r = _parse(f, what)
-        for el in r.iter():
-            attr = next((a for a in WRITE_ATTRS if a in el.attrib), None)
-            if attr and el.tag not in READ_FILE_TAGS:
-                raise ScenarioError(f, f"<{el.tag} id=\"{el.get('id', '')}\"> would make SUMO write '{el.get(attr)}' "
-                                       f"({attr}=); a scenario here only reads its inputs: remove the element or its {attr}")
+        scenario_guard.check(f, r, what, ScenarioError)
         for el in r.iter("vType"):
             vt = _read_vtype(el, f)
             vtypes[vt.id] = vt
@@ -261,11 +300,15 @@ def _load(path: Path) -> Scenario:
             continue
         learners.append(_read_learner(el, f, vt, routes, geometry, begin))
 
+    if len(learners) > MAX_LEARNERS:
+        raise ScenarioError(path, f"{len(learners)} learners; hero_sumo trains at most {MAX_LEARNERS} robots in one scenario "
+                                  "(each is a network, a Bullet body and its sensors): use fewer, or SUMO traffic for the rest")
     if not learners:
         raise ScenarioError(
             path,
             f"no learner vehicle: give a vType <param key=\"{ROLE_PARAM}\" value=\"learner\"/> and at least one <vehicle> of that type",
         )
+    read_task_file(path.with_name(f"{path.stem}.task.toml"))  # a broken task file fails here, naming it
     return Scenario(
         path=path.resolve(),
         net_file=net_file,
@@ -284,6 +327,7 @@ def _read_net(net_file: Path) -> LaneGeometry:
     root = _parse(net_file, "network file")
     if root.tag != "net":
         raise ScenarioError(net_file, f"root element is <{root.tag}>, expected <net>; build the network with netconvert")
+    scenario_guard.check(net_file, root, "network file", ScenarioError)
     lanes: dict[str, Lane] = {}
     skipped = 0
     for edge in root.iter("edge"):
@@ -304,6 +348,9 @@ def _read_net(net_file: Path) -> LaneGeometry:
                 raise ScenarioError(net_file, f"lane '{ln.get('id')}' has a malformed shape or width") from None
             if pts.ndim != 2 or len(pts) < 2:
                 raise ScenarioError(net_file, f"lane '{ln.get('id')}' has fewer than two shape points")
+            if not np.isfinite(pts).all() or not (np.isfinite(width) and width > 0):
+                raise ScenarioError(net_file, f"lane '{ln.get('id')}' has a shape point or a width that is not a finite "
+                                              f"positive number (width {width:g}); rebuild the net with netconvert")
             keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
             pts = pts[keep]
             if len(pts) < 2:

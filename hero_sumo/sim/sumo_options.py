@@ -64,7 +64,8 @@ def sumo_output_options() -> frozenset[str]:
             kind, text = opt.get("type", ""), opt.get("help", "")
             writes = kind == "FILE" and (bool(_WRITES.match(text)) or opt.tag.endswith(("-output", ".output")))
             device_file = kind == "STR" and "output" in text.lower() and "filename" in text.lower()
-            if writes or device_file:
+            renames = kind == "STR" and "applied to all output files" in text  # output-prefix, output-suffix
+            if writes or device_file or renames:
                 out |= _names(opt)
     return frozenset(out)
 

@@ -57,9 +57,9 @@ class RuleConfig:
     body_gap: float = 0.27  # m between centres that must stay free beside me in the target lane
     lane_change_time: float = 6.5  # s a scripted lane change takes ...
     lane_change_speed: float = 0.12  # ... at this speed: what the gap must allow for ...
-    # ... and up to this speed (None: that speed alone, the rule before 0.3.3); see _clear. The scripted
-    # lane change drives 0.12 m/s, the learned ones 0.110-0.137 (10th-90th percentiles on three_lane,
-    # results/rule_band): planned for 0.12 alone, the rule sent learned lane changes into gaps that closed
+    # ... and up to this speed (None: that speed alone); see _clear. The scripted lane change drives
+    # 0.12 m/s, the learned skills' lane changes 0.110-0.137 (10th-90th percentiles on three_lane):
+    # planned for 0.12 alone, the rule sent learned lane changes into gaps that closed
     lane_change_speed_max: float | None = 0.14
     last_resort_gap: float = 0.1  # m to the blocker: change lane if only the body gap is free
     make_room: float = 0.9  # m: a blocked robot in the next lane up to this far ahead -> slow down
@@ -71,7 +71,7 @@ class RuleConfig:
 
 
 def rule_settings(cfg: RuleConfig | None = None) -> dict:
-    """The fields of ``cfg`` that differ from the rule before 0.3.3, for the record of a rule row."""
+    """The fields of ``cfg`` a rule row records (the speed band its gaps are planned for)."""
     return {"lane_change_speed_max": (cfg or RuleConfig()).lane_change_speed_max}
 
 

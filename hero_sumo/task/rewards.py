@@ -6,7 +6,7 @@ Low level, the intrinsic reward of the running option (paper §IV-C):
   lane change:                         r_l = +20 on success, -20 on failure, r_travel otherwise
 
 r_goal (a bonus when the whole task succeeds) is not in the paper: here success ends the episode
-(DESIGN §5), and without it reaching the goal would cut the travel reward short.
+(every merge done, every robot past the blocker), and without it reaching the goal would cut the travel reward short.
 
 Leaving the road ends the episode and costs what a collision costs (r_off = -20, beside r_col): the
 paper's robots run on a track with no way off it; without the penalty, driving off the road was a
@@ -72,7 +72,7 @@ def intrinsic_reward(option: Option, terms: dict[str, float], cfg: RewardConfig)
 
 
 class EpisodeStats:
-    """Accumulates one episode; ``summary()`` is the ``infos[a]["episode"]`` of DESIGN §5.
+    """Accumulates one episode; ``summary()`` is what the env reports as ``infos[a]["episode"]`` at its end.
 
     reward: team reward summed over the episode's control steps, averaged over agents;
     collision: any learner collided; off_road: a learner left the road and none collided;

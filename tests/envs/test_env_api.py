@@ -143,7 +143,7 @@ def test_options_terminate_asynchronously():
     assert infos["learner_0"]["option"] == 3
     _, _, _, _, infos = env.step({"learner_1": 1, "learner_2": 1})  # learner_0 needs no action
     assert infos["learner_0"]["option"] == 3
-    with pytest.raises(KeyError, match="learner_1"):
+    with pytest.raises(hero_sumo.envs.InvalidAction, match="'learner_1', 'learner_2' must choose an option"):
         env.step({})
     env.close()
 
@@ -256,3 +256,83 @@ def test_the_episode_counts_each_roles_options_and_the_mergers_lane_change_outco
         assert [ep[f"{role}_{n}"] for n in names] == decisions[role]  # every decision counted, by role
     assert ep["success"] and ep["merger_lane_change"] >= 1 and ep["merger_lc_success"] == 1  # the merge is its lane change
     assert ep["merger_lc_fail"] + ep["merger_lc_success"] <= ep["merger_lane_change"]
+
+
+def test_each_task_names_its_version_and_a_scenario_without_a_task_file_is_version_0(tmp_path):
+    """Environment ids as highway-env has them: the metadata name is ``<task>-v<version>`` from the
+    task file beside the .sumocfg; a broken task file is refused naming it."""
+    import shutil
+
+    import hero_sumo
+    from hero_sumo.sim.scenario import Scenario, ScenarioError
+    from tests.support import ROOT
+
+    assert {n: Scenario.load(n).task_id for n in ("merge", "merge_traffic", "s_bend", "three_lane", "bend_heldout")} == {
+        "merge": "merge-v1", "merge_traffic": "merge_traffic-v1", "s_bend": "s_bend-v1", "three_lane": "three_lane-v1",
+        "bend_heldout": "bend_heldout-v1"}
+    env = hero_sumo.parallel_env("merge", level="option")
+    try:
+        assert env.metadata["name"] == "merge-v1"
+    finally:
+        env.close()
+    mine = tmp_path / "mine.sumocfg"
+    shutil.copy(ROOT / "scenarios" / "merge.rou.xml", tmp_path / "merge.rou.xml")
+    mine.write_text((ROOT / "scenarios" / "merge.sumocfg").read_text().replace(
+        "../networks/two_lane.net.xml", str(ROOT / "networks" / "two_lane.net.xml")))
+    assert Scenario.load(mine).task_id == "mine-v0"
+    for text, says in (("version = -1\n", "version must be >= 0"), ('version = "2"\n', "version must be a whole number"),
+                       ("verison = 2\n", "unknown key(s) verison (did you mean version?)"), ("version = \n", "not a valid task file")):
+        (tmp_path / "mine.task.toml").write_text(text)
+        with pytest.raises(ScenarioError, match="mine.task.toml") as err:
+            Scenario.load(mine)
+        assert says in str(err.value)
+
+
+@pytest.mark.parametrize("bad, says", [
+    ({"learner_0": 2.9}, "an option is a whole number 0-3, got 2.9"),
+    ({"learner_0": "3"}, "an option is a whole number 0-3, got '3'"),
+    ({"learner_0": True}, "an option is a whole number 0-3, got True"),
+    ({"learner_0": 4}, "option 4 is out of range 0-3"),
+    ({"learner_0": -1}, "option -1 is out of range 0-3"),
+    ({"learner_9": 0}, "no agent(s) 'learner_9' in this env"),
+])
+def test_a_bad_joint_option_is_refused_whole_and_the_env_stays_usable(bad, says):
+    env = hero_sumo.parallel_env(MERGE, level="option", seed=4)
+    try:
+        env.reset(seed=4)
+        before = {a: env.option_states[a] for a in env.agents}
+        with pytest.raises(hero_sumo.envs.InvalidAction) as err:
+            env.step({"learner_0": 0, "learner_1": 1, "learner_2": 2, **bad})  # learner_1's would be valid
+        assert says in str(err.value)
+        assert {a: env.option_states[a] for a in env.agents} == before  # none of it was applied
+        _, _, _, _, infos = env.step({"learner_0": np.int64(3), "learner_1": np.array(0), "learner_2": 0})
+        assert infos["learner_0"]["option"] == 3  # numpy integers are options; the env went on
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("bad, says", [
+    ({"learner_0": [float("nan"), 0.0]}, "a command must be finite, got (nan, 0.0)"),
+    ({"learner_0": [0.1, float("inf")]}, "a command must be finite"),
+    ({"learner_0": [0.1]}, "a command is two numbers (v m/s, ω rad/s)"),
+    ({"learner_0": "fast"}, "a command is two numbers"),
+    ({"learner_0": None}, "missing"),
+])
+def test_a_bad_joint_command_is_refused_whole_and_the_env_stays_usable(bad, says):
+    env = hero_sumo.parallel_env(MERGE, level="skill", seed=5, skill_sensors=("lidar",))
+    try:
+        env.reset(seed=5, options={"option": 0})
+        good = {a: np.array([0.08, 0.0]) for a in env.agents}
+        poses = {a: (v.x, v.y) for a, v in env.cosim.learners.items()}
+        actions = {**good, **bad}
+        if says == "missing":
+            del actions["learner_0"]
+            says = "agent(s) 'learner_0' need a command (v, ω) this step"
+        with pytest.raises(hero_sumo.envs.InvalidAction) as err:
+            env.step(actions)
+        assert says in str(err.value)
+        assert {a: (v.x, v.y) for a, v in env.cosim.learners.items()} == poses  # nobody moved
+        env.step(good)
+        assert env.cosim.learners["learner_0"].x > poses["learner_0"][0]
+    finally:
+        env.close()

@@ -51,6 +51,28 @@ def test_a_validation_worker_that_keeps_dying_stops_the_run_with_one_error(tiny_
     assert time.perf_counter() - t0 < 60
 
 
+def test_a_validation_worker_found_dead_when_a_validation_is_sent_is_restarted_and_validates(tiny_skills, monkeypatch):
+    """The path where the send itself finds the worker gone (it died between two validations): the
+    worker is replaced and every pending validation is sent to the new one."""
+    from hero_sumo.learn.run import validation
+
+    cfg = smoke_cfg(tiny_skills)
+    learner = smoke_learner(cfg)
+    from hero_sumo.learn.run.workers import snapshot
+
+    val = validation.ValidationWorker(cfg, tiny_skills, timeout=120.0)
+    try:
+        val.worker.proc.kill()
+        val.worker.proc.join(timeout=10)
+        assert val.worker.send(("probe", b"")) is False  # what submit meets: the worker is gone
+        val.submit(2, snapshot(learner))
+        assert val.restarts == 1
+        done = val.drain()
+        assert [ep for ep, _, _ in done] == [2] and 0.0 <= done[0][1]["success_rate"] <= 1.0
+    finally:
+        val.close()
+
+
 def test_a_validation_worker_that_hangs_is_given_up_after_its_timeout(tiny_skills, monkeypatch):
     from hero_sumo.learn.run import validation, workers
 

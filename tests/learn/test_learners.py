@@ -680,8 +680,8 @@ def test_the_role_variant_trains_one_network_per_role_on_every_robots_rows_of_th
     role's network (the role one-hot is s_h's last two entries), its gradient reaches only that
     member, and an update in which no active robot holds a row of a role leaves that role's
     networks as they were; it needs the env's observe_role."""
-    from hero_sumo.learn.registry import ALGOS
     from hero_sumo.learn.networks import RoleMLP, batched_mlp
+    from hero_sumo.learn.registry import ALGOS
 
     n, b, d = 3, 16, 6
     net = RoleMLP(n, [d, 8, 4], role_at=d - 2)

@@ -2,6 +2,7 @@
 consumed in a fixed order, and a worker that dies or hangs is replaced."""
 
 import csv
+import functools
 import json
 import os
 import subprocess
@@ -10,7 +11,7 @@ import time
 
 import pytest
 
-from tests.support import MERGE, ROOT
+from tests.support import MERGE, ROOT, faults
 from tests.support.learners import smoke_cfg, smoke_learner
 
 
@@ -35,7 +36,7 @@ def test_a_worker_that_dies_mid_episode_is_replaced_and_what_it_streamed_reached
     learner = smoke_learner(cfg)
     count = _Counting(learner)
     collector = RolloutCollector(cfg, tiny_skills, n_workers=2)
-    collector.faults[2] = {"crash_after": 3}  # episode 2's worker dies after its third option-level step
+    collector.step_hooks[2] = functools.partial(faults.exit_after, 3)  # episode 2's worker dies after its third step
     try:
         collector.start(learner, 1)
         first, _ = collector.next_episode(learner, 1)
@@ -58,7 +59,7 @@ def test_a_hung_worker_is_given_up_after_the_timeout(tiny_skills):
     cfg = smoke_cfg(tiny_skills)
     learner = smoke_learner(cfg)
     collector = RolloutCollector(cfg, tiny_skills, n_workers=1, timeout=5.0)
-    collector.faults[1] = {"hang_after": 1}  # hangs after its first option-level step
+    collector.step_hooks[1] = functools.partial(faults.hang_after, 1)  # hangs after its first option-level step
     try:
         collector.start(learner, 1)
         assert collector.workers[0].started.wait(120)  # its start (imports, SUMO, Bullet) is not what is timed

@@ -83,7 +83,7 @@ def test_hostile_xml_is_refused_whatever_the_expat(tmp_path, nets, payload):
                             ).replace('id="r"', 'id="r" note="&x;"')
     rou.write_text(body)
     e = _expect("s.rou.xml", lambda: Scenario.load(cfg))
-    assert "entities" in e.reason
+    assert "<!DOCTYPE>" in e.reason  # a DTD of any kind is refused before anything in it is read
     assert Scenario.load(write_scenario(tmp_path, nets["straight"], LEARNER, name="good")).learner_ids == ["l"]  # still usable
 
 
@@ -234,3 +234,78 @@ def test_scenario_check_warns_of_a_blocker_with_no_learner_behind_it(tmp_path, n
     sc = Scenario.load(write_scenario(tmp_path, nets["straight"], vehicles))
     assert sc.blocker_ids == ["slow"]
     assert "warning: blocker slow has no learner behind it in its lane" in report(sc)
+
+
+# -- every vector by which a scenario could make SUMO write, wherever it stands in the scenario -------
+
+
+def _with_route_extra(tmp_path, nets, extra, vtype_extra=""):
+    """A scenario whose route file holds ``extra`` after the vehicles (and ``vtype_extra`` inside the
+    robots' vType)."""
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER)
+    rou = tmp_path / "s.rou.xml"
+    text = rou.read_text().replace("</routes>", f"{extra}</routes>")
+    if vtype_extra:
+        text = text.replace('<param key="hero_sumo.role" value="learner"/>',
+                            f'<param key="hero_sumo.role" value="learner"/>{vtype_extra}', 1)
+    rou.write_text(text)
+    return cfg
+
+
+@pytest.mark.parametrize("where, extra, vtype_extra, says", [
+    ("device parameter", "", '<param key="has.ssm.device" value="true"/><param key="device.ssm.file" value="../../x.xml"/>',
+     'param key="device.ssm.file"'),
+    ("include", '<include href="more.xml"/>', "", "<include href=\"more.xml\">"),
+    ("newline id", '<vType id="odd&#10;line" length="0.2" width="0.15"/>', "", "control character"),
+])
+def test_a_route_file_that_would_make_sumo_write_is_refused(tmp_path, nets, where, extra, vtype_extra, says):
+    (tmp_path / "more.xml").write_text('<additional><edgeData id="e" file="../../y.xml"/></additional>')
+    cfg = _with_route_extra(tmp_path, nets, extra, vtype_extra)
+    e = _expect("s.rou.xml", lambda: Scenario.load(cfg))
+    assert says in e.reason, e.reason
+
+
+def test_an_output_option_nested_inside_another_or_a_prefix_is_refused(tmp_path, nets):
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER)
+    good = cfg.read_text()
+    cfg.write_text(good.replace('.rou.xml"/>', '.rou.xml"><tripinfo-output value="../x.xml"/></route-files>', 1))
+    assert "tripinfo-output" in _expect(cfg.name, lambda: Scenario.load(cfg)).reason
+    cfg.write_text(good.replace("</configuration>", '<output><output-prefix value="../"/></output></configuration>'))
+    assert "output-prefix" in _expect(cfg.name, lambda: Scenario.load(cfg)).reason
+
+
+@pytest.mark.parametrize("element", ['<e1Detector id="d" lane="x" pos="1" period="1" file="../z.xml"/>',
+                                     '<edgeData id="e" file="../z.xml"/>', '<edgeData id="e"/>'])
+def test_a_net_file_holding_anything_but_the_network_is_refused(tmp_path, nets, element):
+    net = tmp_path / "n.net.xml"
+    net.write_text(nets["straight"].read_text().replace("</net>", f"{element}</net>"))
+    cfg = write_scenario(tmp_path, net, LEARNER)
+    e = _expect("n.net.xml", lambda: Scenario.load(cfg))
+    assert ("would make SUMO write" in e.reason) or ("is not part of a network" in e.reason), e.reason
+
+
+def test_a_doctype_naming_a_local_file_is_refused_in_the_sumocfg(tmp_path, nets):
+    cfg = write_scenario(tmp_path, nets["straight"], LEARNER)
+    cfg.write_text('<!DOCTYPE configuration SYSTEM "file:///etc/passwd">' + cfg.read_text())
+    assert "<!DOCTYPE>" in _expect(cfg.name, lambda: Scenario.load(cfg)).reason
+
+
+@pytest.mark.parametrize("change, says", [
+    (('width="0.30"', 'width="-0.30"'), "not a finite positive number"),
+    (('shape="', 'shape="nan,0.00 '), "not a finite positive number"),
+])
+def test_a_net_with_a_nan_shape_or_a_negative_width_is_refused_naming_the_net(tmp_path, nets, change, says):
+    text = nets["straight"].read_text()
+    assert change[0] in text
+    net = tmp_path / "n.net.xml"
+    net.write_text(text.replace(change[0], change[1], 1 if change[0] == 'shape="' else -1))
+    cfg = write_scenario(tmp_path, net, LEARNER)
+    assert says in _expect("n.net.xml", lambda: Scenario.load(cfg)).reason
+
+
+def test_absurdly_many_learners_are_refused_at_once(tmp_path, nets):
+    many = "".join(f'<vehicle id="l{i}" type="robot" route="r" depart="0" departLane="0" departPos="{1 + i * 1e-4:.4f}"/>'
+                   for i in range(10_000))
+    cfg = write_scenario(tmp_path, nets["straight"], many)
+    e = _expect(cfg.name, lambda: Scenario.load(cfg))
+    assert "10000 learners; hero_sumo trains at most 64" in e.reason

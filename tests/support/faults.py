@@ -1,7 +1,20 @@
 """Worker targets that fail on purpose, importable by a spawned process (multiprocessing finds a
 process's target by its module and name)."""
 
+import os
 import time
+
+
+def exit_after(steps: int, done: int) -> None:
+    """A rollout worker's step hook: the process dies once ``steps`` steps are done (mid-episode)."""
+    if done >= steps:
+        os._exit(13)
+
+
+def hang_after(steps: int, done: int) -> None:
+    """A rollout worker's step hook: the process hangs once ``steps`` steps are done."""
+    if done >= steps:
+        time.sleep(10**6)
 
 
 def hang_before_reading(conn, *args) -> None:

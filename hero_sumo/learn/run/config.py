@@ -45,7 +45,7 @@ class TrainConfig:
     checkpoint_every: int = 25
     # the final selection (learn/run/selection.py): the select_top best checkpoints by validation and
     # the last one validated again on select_episodes fresh episodes; the best there is best.pt (0: off,
-    # best.pt is the best periodic validation, as before 0.3.2)
+    # best.pt is the best periodic validation)
     select_top: int = 3
     select_episodes: int = 100
     # which checkpoints may become best.pt: "start" (any validated one) or "handover" (only those taken
@@ -61,7 +61,7 @@ class TrainConfig:
     ray: str | None = None  # run the workers as Ray actors: "auto", an address, or "local"
     worker_timeout: float = 300.0  # s without a word from a worker: it is restarted, its episode counted as failed
     # SMDP discount: "option_duration" (γ per option duration, by elapsed control steps, the same for
-    # every learner) or "decision" (γ per option-level step of the joint process, as results before 0.2)
+    # every learner) or "decision" (γ per option-level step of the joint process)
     discount_unit: str = "option_duration"
     env: dict = field(default_factory=lambda: dict(DEFAULT_ENV))
     # EnvConfig overrides of stage 1's training env only, e.g. domain randomisation; the skills'
@@ -69,10 +69,9 @@ class TrainConfig:
     skills_env: dict = field(default_factory=dict)
     sac: SACConfig = field(default_factory=SACConfig)
     learner: dict = field(default_factory=dict)  # overrides of the algorithm's config dataclass
-    # stage 2's curriculum (learn/run/curriculum.py): "none" (everyone learns from episode 1, the
-    # protocol of the series before 0.3) or "merger-first[:FRACTION]" (the rule policy drives the
-    # partners for that fraction of the run); the default is what the merge ablation chose
-    # (results/merge_ablation), with the floor below
+    # stage 2's curriculum (learn/run/curriculum.py): "none" (everyone learns from episode 1) or
+    # "merger-first[:FRACTION]" (the rule policy drives the partners for that fraction of the run);
+    # the default, with the floor below, is what an ablation on merge chose
     curriculum: str = "merger-first"
     # while the rule policy drives a partner, its transitions are stored in its own replay too, so
     # that it learns the partner's role off-policy before it is handed over (off-policy learners)
@@ -157,7 +156,7 @@ def config_to_json(cfg: TrainConfig) -> dict:
 
 def env_resolved(cfg: TrainConfig) -> dict:
     """Every option of the stage-2 env (EnvConfig with the run's overrides), for the record."""
-    from hero_sumo.envs import make_config as make_env_config
+    from hero_sumo.envs import env_config as make_env_config
 
     return dataclasses.asdict(make_env_config(**cfg.env))
 

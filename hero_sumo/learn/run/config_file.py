@@ -32,9 +32,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-import tomllib
-
-from hero_sumo._cli import unknown_names
+from hero_sumo._cli import tomllib, unknown_names
 from hero_sumo.learn.run.config import PATH_FIELDS, TrainConfig, check_algo_name, find_path, learner_fields
 from hero_sumo.learn.skills import SACConfig
 
@@ -74,7 +72,7 @@ def read_config_file(path, algo: str | None = None) -> dict:
     (``scenario`` and ``preset`` included where the file gives them), every key checked against
     the fields it names (the learner's against ``algo``, else the file's own ``algo``), its paths
     resolved from the file's folder."""
-    from hero_sumo.envs import make_config as env_config
+    from hero_sumo.envs import env_config
 
     path = Path(path)
     if not path.is_file():

@@ -7,8 +7,8 @@ vehicles to learn the coordination policy"): in its first stage only the merger 
 rule policy drives its partners (the merger's opponent model still sees their options); then every
 learner learns. ``merger-first:FRACTION:HANDOVER`` hands the partners over gradually: after the
 first stage each partner is driven by the rule policy with a probability that falls linearly from
-1 to 0 over HANDOVER of the run, drawn per partner and episode from the run's seed. ``none`` is the
-protocol of the results before 0.3: everyone learns from the first episode.
+1 to 0 over HANDOVER of the run, drawn per partner and episode from the run's seed. ``none``:
+everyone learns from the first episode.
 
 A scripted partner's transitions are not stored, unless the run learns from them
 (``TrainConfig.learn_from_scripted``, off-policy learners only): its own critic and actor then

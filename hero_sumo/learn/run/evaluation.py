@@ -42,7 +42,8 @@ def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = No
     cfg = cfg or load_run_config(run_dir)
     skills = skills_agent or load_skills(run_skills(run_dir, cfg))
     row = rule_row(scenario or cfg.scenario, skills, cfg, episodes, names=trained_agents(cfg, scenario))
-    return {"algo": "rule", "scenario": portable_path(str(scenario or cfg.scenario), run_dir), **row}
+    return {"algo": "rule", "task": task_id(scenario or cfg.scenario),
+            "scenario": portable_path(str(scenario or cfg.scenario), run_dir), **row}
 
 
 def load_policy(run_dir, cfg: TrainConfig, skills_agent, checkpoint: str = "best", scenario: str | None = None,
@@ -85,7 +86,7 @@ def evaluate_run(run_dir, episodes: int = 100, scenario: str | None = None, cfg:
     finally:
         env.close()
     return {"algo": cfg.algo, "checkpoint": ckpt.name, "checkpoint_episode": state["episode"],
-            "scenario": portable_path(str(scenario or cfg.scenario), run_dir),
+            "task": task_id(scenario or cfg.scenario), "scenario": portable_path(str(scenario or cfg.scenario), run_dir),
             "eval_seeds": [EVAL_SEED0, EVAL_SEED0 + episodes - 1], **metrics}
 
 
@@ -116,6 +117,13 @@ def save_policy(learner, run_dir) -> Path:
     learner.load_state_dict(state["learner"])
     return atomic_save({"algo": state["algo"], "episode": state["episode"], "best": state.get("best"), "from": best.name,
                         "learner": learner.policy_state()}, run.policy)
+
+
+def task_id(scenario) -> str:
+    """The versioned id of the task a scenario is (``merge-v1``)."""
+    from hero_sumo.sim.scenario import load_scenario
+
+    return load_scenario(scenario).task_id
 
 
 def trained_agents(cfg: TrainConfig, instead: str | None = None) -> list[str]:

@@ -4,8 +4,8 @@ again on ``cfg.select_episodes`` fresh episodes; the best there becomes ``best.p
 
 Why a second look: the periodic validation's ``cfg.val_episodes`` (20) episodes give a checkpoint's
 success a standard error of about 0.1, and the highest of a run's 12-30 such scores is biased up
-by its own noise. In ``results/merge_traffic_central_long`` seed 1, 20 episodes ranked episode 1,250
-(0.56 on the 100 evaluation episodes) above the last checkpoint (0.83). The candidates' second
+by its own noise: 20 episodes can rank a checkpoint that scores 0.56 on the 100 evaluation
+episodes above one that scores 0.83. The candidates' second
 scores come from seeds of their own (``SELECT_SEED0``), never the evaluation's, and are the only
 scores the choice uses, so the chosen one's score is not inflated by the first round's luck.
 """
@@ -28,15 +28,15 @@ from hero_sumo.rundir import RunDir, atomic_json
 def first_candidate_episode(cfg: TrainConfig) -> int:
     """The first episode whose checkpoint may become best.pt. ``select_from="handover"``: the first
     after the curriculum's scripted partners, so that the chosen policy is one that every learner has
-    trained in its role (in ``results/s_bend_fixed`` three of five chosen checkpoints were the
-    handover's own, whose partners' networks had not yet learned); ``"start"``: any."""
+    trained in its role (otherwise the handover's own checkpoint, whose partners' networks have not
+    yet learned, is often the best validated); ``"start"``: any."""
     return last_scripted_episode(cfg) + 1 if cfg.select_from == "handover" else 1
 
 
 def checkpoint_score(val: dict) -> float:
-    """What selection maximises: success, minus the failures (collisions and leaving the road alike;
-    before 0.3 only collisions counted, and a policy driving off the road in 90% of the episodes
-    could be chosen as best), the reward breaking ties."""
+    """What selection maximises: success, minus the failures (collisions and leaving the road alike:
+    counting collisions alone, a policy driving off the road in 90% of the episodes could be chosen
+    as best), the reward breaking ties."""
     return (val["success_rate"] - val["collision_rate"] - val.get("off_road_rate", 0.0)
             + 1e-3 * val["mean_episode_reward"])
 

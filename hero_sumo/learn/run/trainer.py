@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import math
+import shutil
 import time
 from pathlib import Path
 
@@ -101,8 +102,14 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress:
     trains a run directory: a second is refused (:class:`hero_sumo.rundir.RunLocked`)."""
     one_thread()
     run = RunDir(run_dir)
-    with run.lock():
-        return _train(cfg, run, resume, progress, skills_only)
+    new = not run.path.exists()
+    try:
+        with run.lock():
+            return _train(cfg, run, resume, progress, skills_only)
+    except BaseException:
+        if new and not run.is_started():  # a start that failed before its first episode leaves nothing behind
+            shutil.rmtree(run.path, ignore_errors=True)
+        raise
 
 
 def _train(cfg: TrainConfig, run: RunDir, resume: bool, progress: bool, skills_only: bool) -> dict:

@@ -56,7 +56,7 @@ class ValidationWorker:
     def submit(self, episode: int, weights: bytes) -> None:
         self.pending[episode] = weights
         if not self.worker.send((episode, weights)):
-            self._restart()
+            self._restart("it was gone when a validation was sent to it")
 
     def _restart(self, why: str) -> None:
         self.failures_in_a_row += 1

@@ -22,10 +22,8 @@ from __future__ import annotations
 import atexit
 import io
 import multiprocessing as mp
-import os
 import queue
 import threading
-import time
 
 import numpy as np
 import torch
@@ -119,10 +117,8 @@ def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
         out = real_step(actions)
         state["steps"] += 1
         task = state["task"]
-        if task.get("crash_after") is not None and state["steps"] >= task["crash_after"]:
-            os._exit(13)  # fault injection for tests: die mid-episode
-        if task.get("hang_after") is not None and state["steps"] >= task["hang_after"]:
-            time.sleep(10**6)  # fault injection for tests: hang mid-episode
+        if task.get("on_step") is not None:  # a caller's hook, with the episode's step count so far
+            task["on_step"](state["steps"])
         conn.send(("data", task["episode"], rec.flush(), None))
         return out
 
@@ -266,7 +262,9 @@ class RolloutCollector(_OrderedCollector):
         self.restarts = 0
         self.failures_in_a_row = 0
         self.sent: dict[int, bytes] = {}  # in-flight episode -> the weights it was dispatched with
-        self.faults: dict[int, dict] = {}  # test hooks: episode -> {"crash_after" | "hang_after": steps}
+        # episode -> a picklable callable the worker calls with the step count after each of that
+        # episode's option-level steps (the tests inject their faults there)
+        self.step_hooks: dict[int, object] = {}
 
     target = staticmethod(_rollout_main)  # tests put a faulty one here
 
@@ -280,7 +278,7 @@ class RolloutCollector(_OrderedCollector):
         if episode > self.cfg.episodes:
             return
         task = {"episode": episode, "seed": episode_seed(self.cfg.seed, episode), "weights": weights,
-                **self.faults.pop(episode, {})}
+                "on_step": self.step_hooks.pop(episode, None)}
         self.sent[episode] = weights
         self.workers[self.worker_of(episode)].send(task)
 

@@ -75,7 +75,7 @@ class SACConfig:
     # the lane one-hot a skill reads: "current", the lane the robot is on; "target", the lane its option
     # follows (a lane change's target lane from its first step). On a road of three lanes or more the
     # current lane is ambiguous once a lane change crosses the line: "lane 1, change left" then reads
-    # as the start of a change into lane 2 (results/three_lane/README.md); "both": the lane it is on
+    # as the start of a change into lane 2; "both": the lane it is on
     # at 1 and, until a lane change crosses, its target lane at 0.5 (the same ten extras)
     lane_cue: str = "current"
 
