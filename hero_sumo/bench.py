@@ -252,7 +252,7 @@ def reset_times(scenario=DEFAULT_SCENARIO, repeats: int = 20) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.bench", description=__doc__,
+    p = argparse.ArgumentParser(prog="hero-sumo bench", description=__doc__,
                                 formatter_class=HelpFormatter)
     p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="a .sumocfg, or a shipped scenario's name (default merge)")
     p.add_argument("--steps", type=int, default=300, help="timed control steps of each measurement")

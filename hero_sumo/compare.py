@@ -37,7 +37,7 @@ from hero_sumo.rundir import RunDir
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.compare", description=__doc__,
+    p = argparse.ArgumentParser(prog="hero-sumo compare", description=__doc__,
                                 formatter_class=HelpFormatter)
     p.add_argument("runs", nargs="*", type=Path, help="complete run directories (config.json + eval.json) to compare")
     p.add_argument("--out", type=Path, default=Path("results/merge"), help="the comparison's folder (summary.json, table.md, plots, runs of --train)")

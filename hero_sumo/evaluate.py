@@ -47,7 +47,7 @@ def _write_result(run_dir: Path, result: dict, args) -> Path:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.evaluate", description=__doc__, formatter_class=HelpFormatter)
+    p = argparse.ArgumentParser(prog="hero-sumo evaluate", description=__doc__, formatter_class=HelpFormatter)
     p.add_argument("run_dir", help="a run directory (config.json, checkpoints/)")
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes (0: none, with --video: only the video)")
     p.add_argument("--scenario", help="evaluate on another scenario than the one trained on")

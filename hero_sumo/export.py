@@ -15,7 +15,7 @@ from hero_sumo._cli import HelpFormatter
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.export", description=__doc__,
+    p = argparse.ArgumentParser(prog="hero-sumo export", description=__doc__,
                                 formatter_class=HelpFormatter)
     p.add_argument("run_dir", help="a run directory (config.json, checkpoints/)")
     p.add_argument("--out", required=True, help="the folder to write the ONNX models and controller.json into")

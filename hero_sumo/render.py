@@ -18,7 +18,7 @@ def main(argv=None) -> int:
     from hero_sumo.sim.scenario import ScenarioError
     from hero_sumo.task.controllers import RulePolicy
 
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.render", description=__doc__, formatter_class=HelpFormatter)
+    p = argparse.ArgumentParser(prog="hero-sumo render", description=__doc__, formatter_class=HelpFormatter)
     p.add_argument("scenario", help="a .sumocfg, or a shipped scenario's name (e.g. merge)")
     p.add_argument("--policy", choices=["rule", "keep-lane", "random"], default="rule",
                    type=lambda s: "rule" if s == "scripted" else s,  # the name of earlier versions

@@ -38,7 +38,7 @@ def preview(sc: Scenario, out: Path) -> Path:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hero_sumo.scenario", description=__doc__,
+    p = argparse.ArgumentParser(prog="hero-sumo scenario", description=__doc__,
                                 formatter_class=HelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check", help="validate a scenario and show what hero_sumo reads from it")

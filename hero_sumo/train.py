@@ -181,6 +181,20 @@ def config_from_args(args):
     return cfg
 
 
+def describe(cfg, resume: bool = False) -> str:
+    """One line on what the run will train: the task, stage 1's scenario or the skills given, and
+    what the smoke preset is for."""
+    from hero_sumo.learn.run.config import skills_scenario_for
+
+    stage_one = (f"skills from {cfg.skills_file}" if cfg.skills_file else
+                 f"stage 1 (skills) on {Path(skills_scenario_for(cfg)).name}")
+    line = f"{'resuming' if resume else 'training'} {cfg.algo} on {Path(cfg.scenario).name}, seed {cfg.seed}: {stage_one}, " \
+           f"then {cfg.episodes} stage-2 episodes"
+    if cfg.preset == "smoke":
+        line += " (smoke preset: seconds of training that check the pipeline; expect its policy to fail)"
+    return line
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from hero_sumo.learn.checkpoints import CorruptCheckpoint, NonFiniteLoss
@@ -195,6 +209,7 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     run_dir = args.run_dir or f"runs/{Path(cfg.scenario).stem}-{cfg.algo}-{cfg.preset}-s{cfg.seed}"
+    print(describe(cfg, args.resume), flush=True)
     try:
         result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress, skills_only=args.skills_only)
     except (ScenarioError, FileNotFoundError, FileExistsError, CorruptCheckpoint, RunLocked, ValueError) as exc:

@@ -113,6 +113,24 @@ def batched_mlp(n: int, sizes: list[int], activation=nn.ReLU) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+class AgentMLPs(nn.Module):
+    """One MLP per agent (see :func:`mlp`): row b of x (B, in) goes through the network of agent
+    ``idx[b]``, so each network learns from its own agent's rows alone."""
+
+    def __init__(self, n: int, sizes: list[int], activation=nn.ReLU):
+        super().__init__()
+        self.out_dim = sizes[-1]
+        self.nets = nn.ModuleList(mlp(sizes, activation) for _ in range(n))
+
+    def forward(self, x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+        out = x.new_zeros(len(x), self.out_dim)
+        for i, net in enumerate(self.nets):
+            rows = idx == i
+            if rows.any():
+                out = out.index_put((rows,), net(x[rows]))
+        return out
+
+
 class SharedMLP(nn.Module):
     """One MLP for every agent (parameter sharing, as pymarl's and EPyMARL's shared agents) behind
     the interface of :func:`batched_mlp`: x (n, B, in) -> (n, B, out), every agent's rows through

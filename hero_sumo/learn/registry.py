@@ -106,6 +106,10 @@ _BUILTIN = [
              summary="HERO with one set of networks for all robots"),
     AlgoSpec("hero-roles", f"{_ALGOS}.hero:Hero", {"share": "roles"}, "hero", series=False,
              summary="HERO with one set of networks per role (needs --env observe_role=true)"),
+    AlgoSpec("coma-shared", f"{_ALGOS}.coma:COMA", {"share_actor": True}, "coma", series=False,
+             summary="COMA with one actor for all robots, told apart by a one-hot id (pymarl's)"),
+    AlgoSpec("mappo-shared", f"{_ALGOS}.mappo:MAPPO", {"share_actor": True}, "mappo", series=False,
+             summary="MAPPO with one actor for all robots, told apart by a one-hot id (MAPPO's default)"),
 ]
 
 ALGOS: dict[str, AlgoSpec] = {s.name: s for s in _BUILTIN}

@@ -23,6 +23,7 @@ from defusedxml import DefusedXmlException, DTDForbidden
 from hero_sumo.sim import scenario_guard
 from hero_sumo.sim.geometry import Lane, LaneGeometry
 from hero_sumo.sim.sumo_options import known_sumo_options
+from hero_sumo.sim.task_file import read_task_file
 
 ROLE_PARAM = "hero_sumo.role"
 DEFAULT_STEP_LENGTH = 0.2
@@ -105,7 +106,7 @@ class Scenario:
     @property
     def task(self) -> dict:
         """The task file's contents (``version``, ``description``); {} where there is none."""
-        return read_task_file(self.task_file)
+        return read_task_file(self.task_file, ScenarioError)
 
     @property
     def task_id(self) -> str:
@@ -133,30 +134,6 @@ class Scenario:
         """A .sumocfg by path, or one of the shipped scenarios by name ("merge", see
         :func:`shipped_scenarios`)."""
         return _load(resolve_scenario(path))
-
-
-TASK_KEYS = {"version": int, "description": str}
-
-
-def read_task_file(path: Path) -> dict:
-    """A task file, checked: a table of the keys in TASK_KEYS with their types."""
-    from hero_sumo._cli import tomllib, unknown_names
-
-    if not path.is_file():
-        return {}
-    try:
-        d = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(path, f"not a valid task file ({exc})") from None
-    unknown = set(d) - set(TASK_KEYS)
-    if unknown:
-        raise ScenarioError(path, unknown_names(unknown, TASK_KEYS, "key(s)"))
-    for key, kind in TASK_KEYS.items():
-        if key in d and (not isinstance(d[key], kind) or isinstance(d[key], bool)):
-            raise ScenarioError(path, f"{key} must be {'a whole number' if kind is int else 'a string'}, got {d[key]!r}")
-    if d.get("version", 0) < 0:
-        raise ScenarioError(path, f"version must be >= 0, got {d['version']}")
-    return d
 
 
 def scenarios_dir() -> Path:
@@ -224,7 +201,10 @@ def _load(path: Path) -> Scenario:
     if path.suffix not in (".sumocfg", ".xml", ".cfg"):
         hint = ""
         if not path.exists():
-            hint = f", or name a shipped scenario: {', '.join(shipped_scenarios()) or 'none found'}"
+            from hero_sumo._cli import did_you_mean
+
+            hint = (f"{did_you_mean(path.name, shipped_scenarios())}, or name a shipped scenario: "
+                    f"{', '.join(shipped_scenarios()) or 'none found'}")
         raise ScenarioError(path, f"expected a SUMO configuration file (.sumocfg){hint}")
     root = _parse(path, "SUMO configuration")
     if root.tag not in ("configuration", "sumoConfiguration"):
@@ -308,7 +288,7 @@ def _load(path: Path) -> Scenario:
             path,
             f"no learner vehicle: give a vType <param key=\"{ROLE_PARAM}\" value=\"learner\"/> and at least one <vehicle> of that type",
         )
-    read_task_file(path.with_name(f"{path.stem}.task.toml"))  # a broken task file fails here, naming it
+    read_task_file(path.with_name(f"{path.stem}.task.toml"), ScenarioError)  # a broken one fails here, naming it
     return Scenario(
         path=path.resolve(),
         net_file=net_file,

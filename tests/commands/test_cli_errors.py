@@ -64,3 +64,18 @@ def test_bad_scenario_is_one_line_and_exit_status_2(bad, tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in res.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_a_mistyped_scenario_name_suggests_the_shipped_one(tmp_path):
+    res = _run(tmp_path, "hero_sumo.train", "merg", "--preset", "smoke", "--run-dir", tmp_path / "run")
+    assert res.returncode == 2 and "merg: expected a SUMO configuration file (.sumocfg) (did you mean merge?)" in res.stderr
+    assert res.stderr.count("\n") == 1 and not (tmp_path / "run").exists()
+
+
+def test_train_says_what_it_trains_and_what_the_smoke_preset_is_for():
+    from hero_sumo import train
+
+    cfg = train.config_from_args(train.build_parser().parse_args(["three_lane", "--preset", "smoke", "--seed", "2"]))
+    line = train.describe(cfg)
+    assert line.startswith("training hero on three_lane, seed 2: stage 1 (skills) on skills_three_lane.sumocfg, then 4")
+    assert "smoke preset" in line and "expect its policy to fail" in line

@@ -51,5 +51,5 @@ def test_a_command_that_fails_on_ray_is_run_once_more_and_then_reported(tmp_path
     assert printed.count("retry: hero_sumo.no_such_module") == 1 and "retry: hero_sumo.train" not in printed
     assert "1 command(s) failed on Ray: hero_sumo.no_such_module (exit 1 twice" in printed
     assert logs[0].read_text().count("No module named hero_sumo.no_such_module") == 2
-    assert "usage: python -m hero_sumo.train" in logs[1].read_text()
+    assert "usage: hero-sumo train" in logs[1].read_text()
     assert series._ON_RAY["address"] is None  # the block restores the local runner

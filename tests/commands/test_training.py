@@ -181,7 +181,7 @@ def test_select_from_handover_never_chooses_a_checkpoint_of_the_scripted_stage(t
     assert out.returncode == 0, out.stderr[-3000:]
     assert json.loads((run_dir / "config.json").read_text())["select_from"] == "handover"
     assert [int(r["episode"]) for r in _rows(run_dir, "validation.csv") if r["stage"] == "option"] == [2, 4]
-    assert sorted(p.name for p in (run_dir / "checkpoints" / "candidates").iterdir()) == ["ep-000004.pt"]
+    assert sorted(p.name for p in (run_dir / "checkpoints" / "candidates").glob("*.pt")) == ["ep-000004.pt"]
     assert json.loads((run_dir / "eval.json").read_text())["checkpoint_episode"] == 4
     bad = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--select-from", "later", "--run-dir", str(tmp_path / "x")])
     assert bad.returncode != 0 and "--select-from" in bad.stderr and not (tmp_path / "x").exists()

@@ -179,7 +179,8 @@ def _fresh_run(tmp_path, algo, skills, **env):
     return run
 
 
-@pytest.mark.parametrize("algo", ["hero-noom", "hero-shared", "idqn", "coma", "maddpg", "maac", "mappo"])
+@pytest.mark.parametrize("algo", ["hero-noom", "hero-shared", "idqn", "coma", "coma-shared", "maddpg", "maac", "mappo",
+                                  "mappo-shared"])
 def test_every_algorithms_export_chooses_the_options_its_torch_policy_chooses(tiny_skills, tmp_path, algo):
     """Export parity beyond HERO: on recorded observations, the ONNX high level's greedy option is the
     learner's own greedy choice (``act(..., explore=False)``) for every robot."""

@@ -715,3 +715,33 @@ def test_the_role_variant_trains_one_network_per_role_on_every_robots_rows_of_th
     with pytest.raises(ValueError, match="observe_role=true"):
         TrainConfig(scenario="merge", algo="hero-roles")
     assert TrainConfig(scenario="merge", algo="hero-roles", env={"observe_role": True}).algo == "hero-roles"
+
+
+@pytest.mark.parametrize("share", [False, True], ids=["an-actor-per-robot", "shared"])
+def test_mappo_stores_the_policys_own_log_probability_so_the_ratio_starts_at_one(share):
+    """Under the exploration floor the option is drawn from (1 - ε) π + ε / 4, but the PPO ratio
+    divides by π itself: before the update's first step it is 1 for every stored option, the ones
+    the floor drew included (otherwise they are clipped from the first step)."""
+    from hero_sumo.learn.algos.mappo import MAPPO, MAPPOConfig
+
+    learner = MAPPO(["a", "b"], 6, MAPPOConfig(share_actor=share, lidar_sectors=0), seed=0)
+    learner.option_floor = 0.9  # nearly every option drawn uniformly
+    obs = {"a": np.ones(6, np.float32), "b": np.zeros(6, np.float32)}
+    for _ in range(20):
+        out = learner.act(obs, ["a", "b"], explore=True)
+        for k, a in enumerate(["a", "b"]):
+            with torch.no_grad():
+                logits = learner._logits(torch.as_tensor(obs[a])[None], torch.tensor([k]))
+            assert learner.last_logp[a] == pytest.approx(float(torch.log_softmax(logits, -1)[0, out[a]]), abs=1e-6)
+
+
+def test_an_actor_per_robot_learns_from_its_own_robots_rows_alone():
+    from hero_sumo.learn.networks import AgentMLPs
+
+    nets = AgentMLPs(3, [4, 8, 2])
+    x, idx = torch.randn(10, 4), torch.tensor([0, 2, 0, 2, 0, 2, 0, 2, 0, 2])
+    nets(x, idx).sum().backward()
+    assert nets.nets[1][0].weight.grad is None  # robot 1 had no rows: its network is untouched
+    assert nets.nets[0][0].weight.grad.abs().sum() > 0 and nets.nets[2][0].weight.grad.abs().sum() > 0
+    for i in (0, 2):
+        assert torch.allclose(nets(x, idx)[idx == i], nets.nets[i](x[idx == i]))

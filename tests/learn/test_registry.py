@@ -26,7 +26,8 @@ def test_every_builtin_method_declares_what_the_others_read():
     assert table["maac"][:2] == table["maddpg"][:2] == (True, True)
     assert registry.series_methods() == ["hero", "hero-noom", "hero-noom-actor", "hero-noom-target", "idqn", "coma",
                                          "maddpg", "maac", "mappo"]
-    assert registry.variants() == ["hero-central", "hero-shared", "hero-roles"]
+    assert registry.variants() == ["hero-central", "hero-shared", "hero-roles", "coma-shared", "mappo-shared"]
+    assert registry.spec("mappo-shared").fixed == {"share_actor": True} and registry.spec("mappo-shared").tuning_family == "mappo"
 
 
 def test_an_unknown_name_suggests_the_nearest_and_a_bad_plugin_names_the_variable(monkeypatch):

@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from hero_sumo.learn.base import Learner
 from hero_sumo.learn.features import choose_option
 from hero_sumo.learn.heads import SoftmaxHead
-from hero_sumo.learn.networks import mlp, softmax
+from hero_sumo.learn.networks import AgentMLPs, mlp, softmax
 from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
@@ -42,6 +42,7 @@ class COMAConfig:
     grad_clip: float = 10.0  # pymarl
     entropy_coef: float = 0.01
     lidar_sectors: int = 36
+    share_actor: bool = False  # one actor for every robot, with its one-hot id (pymarl's; "coma-shared")
 
 
 def counterfactual_baseline(q_all: torch.Tensor, pi: torch.Tensor) -> torch.Tensor:
@@ -58,14 +59,17 @@ class COMA(Learner):
     config_class = COMAConfig
 
     def greedy_head(self, i: int):
-        """The shared actor with robot i's one-hot id appended to its features."""
+        """Robot i's actor (the shared one with its one-hot id appended to its features)."""
+        if not self.cfg.share_actor:
+            return SoftmaxHead(copy.deepcopy(self.actor.nets[i]).eval()), "probabilities"
         ids = torch.nn.functional.one_hot(torch.tensor([i]), self.n).float()
-        return SoftmaxHead(self.actor.eval(), ids), "probabilities"
+        return SoftmaxHead(copy.deepcopy(self.actor).eval(), ids), "probabilities"
 
     def __init__(self, agents, obs_dim, cfg: COMAConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)
         h, n = cfg.hidden, self.n
-        self.actor = mlp([obs_dim + n, h, h, N_OPTIONS])
+        self.actor = (mlp([obs_dim + n, h, h, N_OPTIONS]) if cfg.share_actor
+                      else AgentMLPs(n, [obs_dim, h, h, N_OPTIONS]))  # an actor per robot (see MAPPO's why)
         self.critic = mlp([n * obs_dim + n + (n - 1) * N_OPTIONS, h, h, N_OPTIONS])
         self.critic_t = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
@@ -83,9 +87,12 @@ class COMA(Learner):
         return max(own, self.option_floor)  # the run's exploration floor, where it is higher, is COMA's ε
 
     def _pi(self, obs: torch.Tensor, idx: int, floor: bool = True) -> torch.Tensor:
-        """The shared actor's policy for agent ``idx``, with pymarl's ε floor while training."""
-        ids = F.one_hot(torch.full((len(obs),), idx), self.n).float()
-        pi = softmax(self.actor(torch.cat([obs, ids], -1)))
+        """Agent ``idx``'s policy, with pymarl's ε floor while training."""
+        if self.cfg.share_actor:
+            ids = F.one_hot(torch.full((len(obs),), idx), self.n).float()
+            pi = softmax(self.actor(torch.cat([obs, ids], -1)))
+        else:
+            pi = softmax(self.actor.nets[idx](obs))
         return (1 - self.epsilon) * pi + self.epsilon / N_OPTIONS if floor else pi
 
     def _critic_in(self, all_obs: torch.Tensor, idx: int, joint: torch.Tensor) -> torch.Tensor:

@@ -1,6 +1,13 @@
 """MAPPO (Yu et al., "The Surprising Effectiveness of PPO in Cooperative Multi-Agent Games", 2022)
-on the option interface: a shared actor π(o_i | s_i, id_i), a centralised value V(s_1..s_N, id_i),
-PPO's clipped objective, GAE, value normalisation.
+on the option interface: an actor per robot π_i(o_i | s_i) (``share_actor=True``, "mappo-shared": one
+actor for all, told apart by a one-hot id, MAPPO's default where agents are alike), a centralised
+value V(s_1..s_N, id_i), PPO's clipped objective, GAE, value normalisation.
+
+Why an actor per robot: the merger and its partners want opposite options in the same-looking
+states, and under near-random play each robot's own travel reward makes *accelerate* the best
+single choice; a shared actor, told the robots apart only by an id, settles on one state-
+independent distribution for all of them, and greedy, everyone accelerates and the merger hits the
+blocker.
 
 SMDP-aware: each agent's decisions form its own sequence of option-level transitions (its options
 end on its own clock); along it, with the same discount as every learner (γ^k, k the option's
@@ -8,6 +15,8 @@ elapsed time in option durations),
   δ_t = R_t + γ^{k_t} (1 - d_t) V(s_{t+1}) - V(s_t),   A_t = δ_t + γ^{k_t} λ (1 - d_t) A_{t+1},
 and the value's target is A_t + V(s_t). A time limit is not a termination (d = 0: bootstrapped).
   actor:  L = -E[min(ρ A, clip(ρ, 1 ± ε) A)] - c_H H(π),   ρ = π(o|s) / π_old(o|s)
+          (π_old the policy that acted, without the run's exploration floor: ρ is 1 before the
+          first step of every update, whichever option the floor drew)
   value:  Huber(V̂ - y) with the value clipped around its old prediction, on normalised targets
           (running mean and variance of the targets, as MAPPO's ValueNorm)
 On-policy: ``batch_episodes`` episodes, then ``epochs`` passes in ``minibatches``; the behaviour
@@ -17,6 +26,7 @@ worker ran it with weights one update old.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +35,7 @@ import torch.nn.functional as F
 
 from hero_sumo.learn.base import Learner
 from hero_sumo.learn.heads import SoftmaxHead
-from hero_sumo.learn.networks import adam, log_softmax, mlp, softmax
+from hero_sumo.learn.networks import AgentMLPs, adam, log_softmax, mlp, softmax
 from hero_sumo.learn.registry import Tuning
 from hero_sumo.task.options import N_OPTIONS
 
@@ -47,6 +57,7 @@ class MAPPOConfig:
     huber_delta: float = 10.0  # MAPPO
     grad_clip: float = 10.0  # MAPPO
     hidden: int = 32  # paper (MAPPO: 64)
+    share_actor: bool = False  # one actor for every robot, with its one-hot id ("mappo-shared")
     lidar_sectors: int = 36
 
 
@@ -92,13 +103,16 @@ class MAPPO(Learner):
 
     def greedy_head(self, i: int):
         """The shared actor with robot i's one-hot id appended to its features."""
+        if not self.cfg.share_actor:
+            return SoftmaxHead(copy.deepcopy(self.actor.nets[i]).eval()), "probabilities"
         ids = torch.nn.functional.one_hot(torch.tensor([i]), self.n).float()
-        return SoftmaxHead(self.actor.eval(), ids), "probabilities"
+        return SoftmaxHead(copy.deepcopy(self.actor).eval(), ids), "probabilities"
 
     def __init__(self, agents, obs_dim, cfg: MAPPOConfig, seed: int = 0):
         super().__init__(agents, obs_dim, cfg, seed)
         h, n = cfg.hidden, self.n
-        self.actor = mlp([obs_dim + n, h, h, N_OPTIONS])  # shared, with the agent's one-hot id
+        self.actor = (mlp([obs_dim + n, h, h, N_OPTIONS]) if cfg.share_actor  # shared, with the agent's one-hot id
+                      else AgentMLPs(n, [obs_dim, h, h, N_OPTIONS]))
         self.critic = mlp([n * obs_dim + n, h, h, 1])  # centralised: every agent's view, and whose value
         self.actor_opt = adam(self.actor.parameters(), lr=cfg.lr)
         self.critic_opt = adam(self.critic.parameters(), lr=cfg.lr)
@@ -113,7 +127,9 @@ class MAPPO(Learner):
         return F.one_hot(idx, self.n).float()
 
     def _logits(self, obs: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-        return self.actor(torch.cat([obs, self._ids(idx)], -1))
+        if self.cfg.share_actor:
+            return self.actor(torch.cat([obs, self._ids(idx)], -1))
+        return self.actor(obs, idx)
 
     def _value(self, all_obs: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
         return self.critic(torch.cat([all_obs, self._ids(idx)], -1)).squeeze(-1)
@@ -125,10 +141,9 @@ class MAPPO(Learner):
         idx = torch.tensor([self.agents.index(a) for a in deciding])
         logits = self._logits(torch.as_tensor(np.stack([obs[a] for a in deciding])), idx)
         probs = softmax(logits).numpy()
-        out = self.sample_options({a: probs[k] for k, a in enumerate(deciding)}, explore)  # sets last_logp
-        if not explore:
-            logp = log_softmax(logits).numpy()
-            self.last_logp = {a: float(logp[k, out[a]]) for k, a in enumerate(deciding)}
+        out = self.sample_options({a: probs[k] for k, a in enumerate(deciding)}, explore)
+        logp = log_softmax(logits).numpy()  # the policy's own, the ratio's denominator (not the floor's mixture)
+        self.last_logp = {a: float(logp[k, out[a]]) for k, a in enumerate(deciding)}
         return out
 
     def store(self, agent: str, tr: dict) -> None:
