@@ -79,9 +79,13 @@ def test_a_method_from_the_test_suite_trains_evaluates_exports_and_tunes_through
         (series / "skills" / "set-0").mkdir(parents=True)
         (series / "skills" / "set-0" / "skills.pt").write_bytes(tiny_skills.read_bytes())
         (series / "skills" / "set-0" / "skills_eval.json").write_text("{}")
+        from hero_sumo.experiments import tuning
+
+        monkeypatch.setattr(tuning, "LR_GRID", [1e-3])  # one learning rate, then the knob: two runs are enough here
         record = tune("merge", series, [name], parallel=2, episodes=2, extra=["--preset", "smoke"])
         assert record["knobs"][name] == {"key": "temperature", "default": 1.0, "alternative": 0.5}
-        assert record["lr_keys"][name] == ["lr"] and len(record["runs"]) == 4  # three learning rates, then the knob
+        assert record["lr_keys"][name] == ["lr"] and sorted(record["runs"]) == [f"{name}-lr0.001",
+                                                                                f"{name}-lr0.001-temperature0.5"]
         assert set(record["chosen"][name]) == {"lr", "temperature"}
     finally:
         registry.unregister(plugin.NAME)
