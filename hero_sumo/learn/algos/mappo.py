@@ -3,11 +3,11 @@ on the option interface: an actor per robot π_i(o_i | s_i) (``share_actor=True`
 actor for all, told apart by a one-hot id, MAPPO's default where agents are alike), a centralised
 value V(s_1..s_N, id_i), PPO's clipped objective, GAE, value normalisation.
 
-Why an actor per robot: the merger and its partners want opposite options in the same-looking
-states, and under near-random play each robot's own travel reward makes *accelerate* the best
-single choice; a shared actor, told the robots apart only by an id, settles on one state-
-independent distribution for all of them, and greedy, everyone accelerates and the merger hits the
-blocker.
+Why an actor per robot, as every other method here has: the merger and its partners want opposite
+options in same-looking states, and a shared actor, told the robots apart only by an id, settles
+on one state-independent distribution for all of them. It is not enough on its own: on merge the
+merger's own actor still leaves the lane change for accelerate (into the blocker) within a few
+hundred episodes, and greedy success stays 0.
 
 SMDP-aware: each agent's decisions form its own sequence of option-level transitions (its options
 end on its own clock); along it, with the same discount as every learner (γ^k, k the option's
