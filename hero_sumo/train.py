@@ -200,9 +200,11 @@ def main(argv=None) -> int:
     from hero_sumo.learn.checkpoints import CorruptCheckpoint, NonFiniteLoss
     from hero_sumo.learn.run.trainer import train
     from hero_sumo.learn.run.workers import WorkersFailing
-    from hero_sumo.rundir import RunLocked
+    from hero_sumo.rundir import RunDir, RunLocked
     from hero_sumo.sim.sumo import SumoError
 
+    if args.resume and args.run_dir and args.algo is None:  # resuming: the run's own method unless one is named
+        args.algo = RunDir(args.run_dir).read_config().get("algo")
     try:
         cfg = config_from_args(args)  # bad input fails here, before anything is written
     except (ScenarioError, FileNotFoundError, ValueError) as exc:

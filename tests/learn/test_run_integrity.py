@@ -125,6 +125,18 @@ def test_resuming_a_run_as_another_method_is_one_line_and_changes_nothing(tmp_pa
     assert RunDir(run).config.read_bytes() == before
 
 
+def test_resuming_without_naming_the_method_resumes_the_runs_own(tmp_path, capsys, monkeypatch):
+    from hero_sumo.learn.run import trainer
+    from hero_sumo.learn.run.config import config_to_json, make_config
+
+    run = tmp_path / "run"
+    rundir.atomic_json(config_to_json(make_config("merge", "smoke", algo="maac")), RunDir(run).config)
+    seen = []
+    monkeypatch.setattr(trainer, "train", lambda cfg, *a, **k: seen.append(cfg.algo) or {"episodes": 0})
+    code, err = _train_main(capsys, "--resume", "--run-dir", run)
+    assert code == 0 and seen == ["maac"], err
+
+
 def test_a_full_disk_is_one_line_and_leaves_no_half_written_file(tmp_path, capsys, monkeypatch):
     from hero_sumo.learn.run import trainer
 
