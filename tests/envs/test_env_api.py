@@ -1,4 +1,5 @@
-"""The environments keep PettingZoo's contract and DESIGN §5."""
+"""The environments keep PettingZoo's contract and the package's own: the spaces, the infos every agent
+reports, termination apart from truncation, one seed one trajectory."""
 
 import hashlib
 import os

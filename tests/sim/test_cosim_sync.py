@@ -1,4 +1,5 @@
-"""Both simulators hold the same world at the same instant (DESIGN §2)."""
+"""Both simulators hold the same world at the same instant: a robot moved in Bullet stands at the same
+pose in SUMO, a SUMO vehicle at its SUMO pose in Bullet, whatever the net's offset."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The package's import graph and its layers (DESIGN §3), as a test and as ``make lint`` runs it.
+"""The package's import graph and its layers (the layout below), as a test and as ``make lint`` runs it.
 
 Every import in ``hero_sumo/`` counts, function-local ones too (a lazy import still ties two
 modules), except those under ``if TYPE_CHECKING:``. Layers, lowest first; a module may import
