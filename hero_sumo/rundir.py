@@ -94,7 +94,7 @@ class RunDir:
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
 
-    def __fspath__(self) -> str:
+    def __fspath__(self) -> str:  # a RunDir stands wherever a path does (Path(run), open(run / ...))
         return str(self.path)
 
     def __repr__(self) -> str:

@@ -119,17 +119,13 @@ def make_config(scenario: str, preset: str = "default", **overrides) -> TrainCon
         raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}{did_you_mean(preset, PRESETS)}")
     p = {**PRESETS[preset]}
     algo = overrides.get("algo", "hero")
-    check_algo_name(algo)
+    spec(algo)  # an unknown name: a ValueError with the nearest one
     known = learner_fields(algo)
     sac = SACConfig(**{**p.pop("sac", {}), **overrides.pop("sac", {})})
     learner = {**{k: v for k, v in p.pop("learner", {}).items() if k in known}, **overrides.pop("learner", {})}
     if "env" in overrides:  # given options over the default ones (the skills' input size)
         overrides["env"] = {**DEFAULT_ENV, **overrides["env"]}
     return TrainConfig(scenario=scenario, preset=preset, sac=sac, learner=learner, **{**p, **overrides})
-
-
-def check_algo_name(algo: str) -> None:
-    spec(algo)  # an unknown name: a ValueError with the nearest one
 
 
 def learner_fields(algo: str) -> set[str]:

@@ -33,7 +33,8 @@ import json
 from pathlib import Path
 
 from hero_sumo._cli import tomllib, unknown_names
-from hero_sumo.learn.run.config import PATH_FIELDS, TrainConfig, check_algo_name, find_path, learner_fields
+from hero_sumo.learn.registry import spec
+from hero_sumo.learn.run.config import PATH_FIELDS, TrainConfig, find_path, learner_fields
 from hero_sumo.learn.skills import SACConfig
 
 RECORD_KEYS = ("learner_resolved", "env_resolved")  # written to config.json for the record, never read back
@@ -87,7 +88,7 @@ def read_config_file(path, algo: str | None = None) -> dict:
             raise ConfigFileError(f"{path}: {table} is a table of options ([{table}]), got {d[table]!r}")
     algo = algo or d.get("algo", "hero")
     try:
-        check_algo_name(algo)
+        spec(algo)
     except ValueError as exc:
         raise ConfigFileError(f"{path}: {exc}") from None
     checks = {"sac": {f.name for f in dataclasses.fields(SACConfig)}, "learner": learner_fields(algo)}

@@ -42,7 +42,7 @@ def evaluate_rule_policy(run_dir, episodes: int = 100, scenario: str | None = No
     cfg = cfg or load_run_config(run_dir)
     skills = skills_agent or load_skills(run_skills(run_dir, cfg))
     row = rule_row(scenario or cfg.scenario, skills, cfg, episodes, names=trained_agents(cfg, scenario))
-    return {"algo": "rule", "task": task_id(scenario or cfg.scenario),
+    return {"algo": row.pop("algo"), "task": task_id(scenario or cfg.scenario),
             "scenario": portable_path(str(scenario or cfg.scenario), run_dir), **row}
 
 
