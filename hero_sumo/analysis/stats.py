@@ -31,9 +31,22 @@ def seeded(seed: int):
 
 
 def iqm_of(x: np.ndarray) -> float:
-    from scipy.stats import trim_mean
+    """The interquartile mean: the mean of the middle half of the values, as ``scipy.stats.trim_mean(x,
+    0.25)`` computes it (the same partition and mean, so the same bits) without its per-call
+    overhead, which dominated the bootstrap's 2,000 resamples per figure."""
+    a = np.ravel(np.asarray(x, float))
+    cut = int(0.25 * a.size)
+    return float(np.mean(np.partition(a, (cut, a.size - cut - 1))[cut:a.size - cut]))
 
-    return float(trim_mean(x, 0.25, axis=None))
+
+def _improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """P(a run of X scores higher than a run of Y) + half the ties: rliable's
+    ``probability_of_improvement`` for one task (its Mann-Whitney U over the pairs), counted directly."""
+    x, y = np.ravel(x), np.ravel(y)
+    if np.array_equal(x, y):
+        return 0.5
+    wins = (x[:, None] > y[None, :]).sum() + 0.5 * (x[:, None] == y[None, :]).sum()
+    return float(np.mean([wins / (x.size * y.size)]))
 
 
 def interval_stats(values, seed: int = 0) -> dict:
@@ -52,10 +65,9 @@ def interval_stats(values, seed: int = 0) -> dict:
 def prob_improvement(x, y, seed: int = 0) -> dict:
     """P(a run of X scores higher than a run of Y) + half the ties, with its bootstrap interval."""
     from rliable import library as rly
-    from rliable import metrics
 
     pairs = {"x,y": (np.asarray(x, float).reshape(-1, 1), np.asarray(y, float).reshape(-1, 1))}
     with seeded(seed) as rs:
-        point, ci = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=REPS, random_state=rs)
+        point, ci = rly.get_interval_estimates(pairs, _improvement, reps=REPS, random_state=rs)
     lo, hi = np.ravel(ci["x,y"])
     return {"p": float(np.ravel(point["x,y"])[0]), "ci95": [float(lo), float(hi)]}

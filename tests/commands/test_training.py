@@ -162,7 +162,8 @@ def test_each_algorithm_trains_moves_its_weights_and_evaluates_on_its_smoke_pres
     algorithm (updates with finite losses that move every network, checkpoints, the evaluation)."""
     run_dir = tmp_path / algo
     out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo, "--skills", str(tiny_skills),
-                "--run-dir", str(run_dir), "--no-progress", *(["--env", "observe_role=true"] if algo == "hero-roles" else [])])
+                "--run-dir", str(run_dir), "--no-progress", "--select", "0",  # the final selection: tested on hero below
+                *(["--env", "observe_role=true"] if algo == "hero-roles" else [])])
     assert out.returncode == 0, out.stderr[-3000:]
     ev = json.loads((run_dir / "eval.json").read_text())
     assert ev["algo"] == algo and ev["episodes"] == 3
@@ -211,7 +212,7 @@ def _episode_rows(run_dir, name="metrics.csv"):
 
 def test_a_run_killed_at_any_moment_resumes_to_the_rows_of_an_uninterrupted_run(tiny_skills, tmp_path):
     base = PY + ["hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(tiny_skills),
-                 "--episodes", "8", "--no-progress"]
+                 "--episodes", "8", "--no-progress", "--select", "0", "--eval-episodes", "1"]  # rows and validations are compared
     whole = tmp_path / "whole"
     out = _run(base[2:] + ["--run-dir", str(whole)])
     assert out.returncode == 0, out.stderr[-3000:]
@@ -329,7 +330,7 @@ def test_compare_reads_real_run_directories(smoke_run, tmp_path):
 def test_compare_train_runs_the_series_and_a_second_call_skips_what_is_complete(tmp_path):
     out = tmp_path / "series"
     cmd = ["hero_sumo.compare", "--train", str(MERGE), "--algos", "hero", "--seeds", "2", "--skill-sets", "2",
-           "--eval-episodes", "2", "--train-arg=--preset=smoke", "--out", str(out), "--parallel", "2"]
+           "--eval-episodes", "2", "--episodes", "2", "--train-arg=--preset=smoke", "--out", str(out), "--parallel", "2"]
     first = _run(cmd)
     assert first.returncode == 0, first.stdout[-2000:] + first.stderr[-2000:]
     for k in (0, 1):  # two sets of skills, trained by `train --skills-only --seed k`

@@ -22,7 +22,7 @@ def exported(tiny_skills, tmp_path_factory):
     root = tmp_path_factory.mktemp("export")
     run = root / "run"
     out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills", str(tiny_skills),
-                          "--episodes", "6", "--run-dir", str(run), "--no-progress"], cwd=ROOT, capture_output=True, text=True,
+                          "--episodes", "6", "--run-dir", str(run), "--no-progress", "--select", "0"], cwd=ROOT, capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     res = subprocess.run([sys.executable, "-m", "hero_sumo.export", str(run), "--out", str(root / "onnx")], cwd=ROOT,
