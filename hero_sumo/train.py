@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "again on EPISODES fresh episodes, the best there evaluated as best (default 3,100; 0: off)")
     p.add_argument("--select-from", choices=list(SELECT_FROM),
                    help="which checkpoints may be chosen as best: any validated one (start), or only those after the "
-                        "curriculum's last scripted partner, once every learner has learned in its role (default: start)")
+                        "curriculum's last scripted partner, once every learner has learned in its role (default: handover)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     p.add_argument("--workers", type=int, help="rollout worker processes for stage 2 (each its own SUMO + Bullet; default: 1)")
     p.add_argument("--ray", help="run the workers as Ray actors: auto, a cluster address, or local (needs .[ray])")

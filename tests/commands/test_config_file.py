@@ -4,9 +4,11 @@ the nearest valid name, before anything is written."""
 
 import csv
 import json
+import re
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +98,33 @@ def test_a_runs_config_json_trains_the_same_run_again_bit_for_bit(smoke_run, tmp
     assert {k: v for k, v in first.items() if k != "timings"} == {k: v for k, v in second.items() if k != "timings"}
     cfg1, cfg2 = (json.loads((d / "config.json").read_text()) for d in (smoke_run, again))
     assert cfg1 == cfg2
+
+
+def test_train_task_with_no_option_is_the_tasks_benchmark_run_and_a_bad_train_table_names_its_file(tmp_path):
+    """The task file's [train] table: the budget and the skills' scenario a task needs, under the
+    preset's values and the flags; the choice of checkpoint after the handover by default."""
+    from hero_sumo.sim.scenario import Scenario, ScenarioError
+
+    cfg = _config(["s_bend"])
+    assert (cfg.episodes, Path(cfg.skills_scenario).name, cfg.select_from) == (1500, "skills_s_bend_traffic.sumocfg", "handover")
+    assert _config(["three_lane", "--episodes", "20"]).episodes == 20  # a flag over the task's
+    assert _config(["three_lane", "--preset", "smoke"]).episodes == 4  # the preset's over the task's
+    assert Path(_config(["merge_traffic", "--preset", "smoke"]).skills_scenario).name == "skills_traffic.sumocfg"
+    assert _config(["bend_heldout"]).skills_scenario is None  # no [train] table: stage 1 on the scenario's own choice
+    for name in ("merge.sumocfg", "merge.rou.xml", "skills.sumocfg", "skills.rou.xml"):
+        shutil.copy(ROOT / "scenarios" / name, tmp_path / name)
+    for name in ("merge.sumocfg", "skills.sumocfg"):
+        (tmp_path / name).write_text((tmp_path / name).read_text().replace("../networks/", f"{ROOT}/networks/"))
+    for text, says in (('[train]\nepisode = 5\n', "unknown key(s) train.episode (did you mean train.episodes?)"),
+                       ('[train]\nepisodes = 0\n', "train.episodes must be at least 1"),
+                       ('[train]\nskills_scenario = "nope.sumocfg"\n', "is not a .sumocfg file"),
+                       ('train = 3\n', "train must be a table")):
+        (tmp_path / "merge.task.toml").write_text(text)
+        with pytest.raises(ScenarioError, match="merge.task.toml") as err:
+            Scenario.load(tmp_path / "merge.sumocfg")
+        assert says in str(err.value)
+        with pytest.raises(ScenarioError, match=re.escape(says)):  # before anything is trained
+            _config([str(tmp_path / "merge.sumocfg")])
+    (tmp_path / "merge.task.toml").write_text('[train]\nepisodes = 7\nskills_scenario = "skills.sumocfg"\n')
+    cfg = _config([str(tmp_path / "merge.sumocfg")])
+    assert cfg.episodes == 7 and cfg.skills_scenario == str(tmp_path / "skills.sumocfg")

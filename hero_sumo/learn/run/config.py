@@ -50,8 +50,8 @@ class TrainConfig:
     select_episodes: int = 100
     # which checkpoints may become best.pt: "start" (any validated one) or "handover" (only those taken
     # after the curriculum's last episode with a scripted partner, once every learner has learned in
-    # its role; learn/run/curriculum.py last_scripted_episode)
-    select_from: str = "start"
+    # its role; learn/run/curriculum.py last_scripted_episode): without the curriculum, both are the same
+    select_from: str = "handover"
     warm_start_episodes: int = 0  # episodes of the rule policy that warm-start stage 2 (0: from scratch)
     warm_start_updates: int = 500  # cross-entropy updates of the actors on them
     warm_start_critic_updates: int = 1000  # then critic-only updates on their transitions, before RL moves the actors
@@ -112,12 +112,13 @@ PRESETS = {
 
 
 def make_config(scenario: str, preset: str = "default", **overrides) -> TrainConfig:
-    """A TrainConfig: the preset's values, then ``overrides`` (``sac`` and ``learner`` merged key by
-    key). A preset's learner options are shared by every algorithm and apply where it has them;
-    an override the algorithm does not have is refused."""
+    """A TrainConfig: the task's training values (its task file's ``[train]`` table), then the
+    preset's, then ``overrides`` (``sac`` and ``learner`` merged key by key). A preset's learner
+    options are shared by every algorithm and apply where it has them; an override the algorithm
+    does not have is refused."""
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}{did_you_mean(preset, PRESETS)}")
-    p = {**PRESETS[preset]}
+    p = {**task_training(scenario), **PRESETS[preset]}
     algo = overrides.get("algo", "hero")
     spec(algo)  # an unknown name: a ValueError with the nearest one
     known = learner_fields(algo)
@@ -126,6 +127,16 @@ def make_config(scenario: str, preset: str = "default", **overrides) -> TrainCon
     if "env" in overrides:  # given options over the default ones (the skills' input size)
         overrides["env"] = {**DEFAULT_ENV, **overrides["env"]}
     return TrainConfig(scenario=scenario, preset=preset, sac=sac, learner=learner, **{**p, **overrides})
+
+
+def task_training(scenario: str) -> dict:
+    """What the scenario's task file says its training needs (``hero_sumo.sim.task_file``): the
+    stage-2 budget and the scenario its skills are learned on; {} for a scenario without one."""
+    from hero_sumo.sim.scenario import ScenarioError, resolve_scenario
+    from hero_sumo.sim.task_file import training_defaults
+
+    path = resolve_scenario(scenario)
+    return training_defaults(path.with_name(f"{path.stem}.task.toml"), ScenarioError) if path.is_file() else {}
 
 
 def learner_fields(algo: str) -> set[str]:
