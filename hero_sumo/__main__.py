@@ -2,7 +2,7 @@
 
     hero-sumo train merge --preset smoke      = python -m hero_sumo.train merge --preset smoke
     hero-sumo evaluate RUN_DIR                = python -m hero_sumo.evaluate RUN_DIR
-    ...                                       compare, export, bench, render, scenario
+    ...                                       benchmark, compare, export, bench, render, scenario
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import sys
 COMMANDS = {
     "train": "train a run: the skills (stage 1), then the high level (stage 2)",
     "evaluate": "greedy evaluation of a run's checkpoint, a video, the rule policy on its skills",
+    "benchmark": "the benchmark file: train every missing run of its tasks x methods x seeds, write the results page",
     "compare": "the comparison of many runs (rliable statistics), and the series that train them",
     "export": "a run as ONNX models for the robot-side controller",
     "bench": "the co-simulation's and training's speed against their floors",

@@ -64,7 +64,8 @@ DIGEST_SUFFIX = ".sha256"
 # The run's protocol fields that older runs' config.json lack, and what those runs were trained with
 # (before the curriculum, the exploration floor, the final selection and the choice after the
 # handover existed): read from an old config.json, a field takes this value, never today's default.
-LEGACY_DEFAULTS = {"curriculum": "none", "explore_floor": [0.0, 0.0, 0.5], "select_top": 0, "select_from": "start"}
+LEGACY_DEFAULTS = {"curriculum": "none", "explore_floor": [0.0, 0.0, 0.5], "select_top": 0, "select_from": "start",
+                   "learn_from_scripted": False, "warm_start_episodes": 0}
 
 
 def with_legacy_defaults(config: dict) -> dict:

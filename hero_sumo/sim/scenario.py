@@ -155,7 +155,7 @@ def resolve_scenario(path: str | os.PathLike) -> Path:
     """A path as given when it exists; else a bare name (``merge`` or ``merge.sumocfg``) of a shipped
     scenario; else the path (loading it then says it is missing)."""
     p = Path(path).expanduser()
-    if p.exists() or len(p.parts) != 1:
+    if (p.exists() and not p.is_dir()) or len(p.parts) != 1:  # a folder named merge is no scenario: the shipped merge
         return p
     name = p.name[: -len(".sumocfg")] if p.name.endswith(".sumocfg") else p.name
     return shipped_scenarios().get(name, p)

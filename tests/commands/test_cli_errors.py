@@ -77,5 +77,5 @@ def test_train_says_what_it_trains_and_what_the_smoke_preset_is_for():
 
     cfg = train.config_from_args(train.build_parser().parse_args(["three_lane", "--preset", "smoke", "--seed", "2"]))
     line = train.describe(cfg)
-    assert line.startswith("training hero on three_lane, seed 2: stage 1 (skills) on skills_three_lane.sumocfg, then 4")
+    assert line.startswith("training hero on three_lane, seed 2: stage 1 (skills) on skills_three_lane_peers.sumocfg, then 4")  # the task file's
     assert "smoke preset" in line and "expect its policy to fail" in line

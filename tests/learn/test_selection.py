@@ -113,6 +113,8 @@ def test_select_from_handover_admits_only_checkpoints_after_the_last_scripted_pa
     assert scripted_share(gradual, 299) > 0.0 and scripted_share(gradual, 300) == 0.0
     assert first_candidate_episode(gradual) == 300
     assert first_candidate_episode(make_config(str(MERGE), episodes=600, curriculum="none", select_from="handover")) == 1
-    assert first_candidate_episode(make_config(str(MERGE), episodes=600, curriculum="merger-first:0.25")) == 1  # start
+    assert first_candidate_episode(make_config(str(MERGE), episodes=600, curriculum="merger-first:0.25",
+                                               select_from="start")) == 1
+    assert make_config(str(MERGE)).select_from == "handover"  # the default
     with pytest.raises(ValueError, match="select_from must be one of start, handover"):
         make_config(str(MERGE), select_from="after")

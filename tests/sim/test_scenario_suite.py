@@ -178,7 +178,7 @@ def test_train_runs_merge_traffic_with_no_other_argument_than_the_scenario(tiny_
     from hero_sumo.train import build_parser, config_from_args
 
     cfg = config_from_args(build_parser().parse_args(["scenarios/merge_traffic.sumocfg"]))
-    assert cfg.scenario.endswith("merge_traffic.sumocfg") and cfg.skills_scenario is None
+    assert cfg.scenario.endswith("merge_traffic.sumocfg") and Path(cfg.skills_scenario).name == "skills_traffic.sumocfg"
     env = option_env(None, load_skills(tiny_skills), cfg, seed=0)
     obs, infos = env.reset(seed=0)
     assert sorted(obs) == ["learner_0", "learner_1", "learner_2"] and np.isfinite(obs["learner_0"]["lidar"]).all()
@@ -188,15 +188,21 @@ def test_train_runs_merge_traffic_with_no_other_argument_than_the_scenario(tiny_
 def test_stage_one_trains_on_the_road_of_the_task():
     """Skills learned on two straight lanes cannot drive a third lane or a bend (the rule policy on
     them: 0/10 on three_lane against 7/10 on the scripted skills), so stage 1 takes the task's own
-    skills scenario, or the shared one only when it is on the same network."""
-    from hero_sumo.learn.run.config import make_config, skills_scenario_for
+    skills scenario (its task file's, else skills_<task>.sumocfg beside it), or the shared one only
+    when it is on the same network."""
+    from hero_sumo.learn.run.config import TrainConfig, make_config, skills_scenario_for
 
     def stage_one(name, **kw):
         return Path(skills_scenario_for(make_config(str(ROOT / "scenarios" / f"{name}.sumocfg"), **kw))).name
 
-    assert stage_one("merge") == stage_one("merge_traffic") == "skills.sumocfg"
-    assert stage_one("three_lane") == "skills_three_lane.sumocfg"
-    assert stage_one("s_bend") == "skills_s_bend.sumocfg"
+    def without_task_file(name):
+        return Path(skills_scenario_for(TrainConfig(scenario=str(ROOT / "scenarios" / f"{name}.sumocfg")))).name
+
+    assert (stage_one("merge"), stage_one("merge_traffic")) == ("skills.sumocfg", "skills_traffic.sumocfg")
+    assert (stage_one("three_lane"), stage_one("s_bend")) == ("skills_three_lane_peers.sumocfg", "skills_s_bend_traffic.sumocfg")
+    assert without_task_file("merge_traffic") == "skills.sumocfg"
+    assert without_task_file("three_lane") == "skills_three_lane.sumocfg"
+    assert without_task_file("s_bend") == "skills_s_bend.sumocfg"
     assert stage_one("bend_heldout") == "bend_heldout.sumocfg"  # another road and no skills scenario of its own
     assert stage_one("three_lane", skills_scenario="x.sumocfg") == "x.sumocfg"
     for name, lanes in (("skills_three_lane", {0, 1, 2}), ("skills_s_bend", {0, 1})):  # a robot in every lane

@@ -5,7 +5,7 @@ modules), except those under ``if TYPE_CHECKING:``. Layers, lowest first; a modu
 only from its own layer or from a lower one, and no modules may import each other in a circle:
 
     _bullet, _cli, rundir  <  vehicle_dynamics  <  sim  <  task  <  envs  <  learn  <  deploy, analysis  <  experiments
-                   <  commands (train, evaluate, compare, export, bench, render, scenario)  <  __main__ (hero-sumo)
+                   <  commands (train, evaluate, benchmark, compare, export, bench, render, scenario)  <  __main__ (hero-sumo)
 
 ``deploy`` and ``analysis`` are side by side (neither imports the other); a command imports no
 other command (``__main__`` reaches them by name, through importlib).
@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[2] / "hero_sumo"
-COMMANDS = {"train", "evaluate", "compare", "export", "bench", "render", "scenario"}
+COMMANDS = {"train", "evaluate", "benchmark", "compare", "export", "bench", "render", "scenario"}
 RANKS = {"_bullet": -1, "_cli": -1, "rundir": -1, "vehicle_dynamics": 0, "sim": 1, "task": 2, "envs": 3, "learn": 4, "deploy": 5, "analysis": 5,
          "experiments": 6, **{c: 7 for c in COMMANDS}, "__main__": 8}
 

@@ -1,0 +1,62 @@
+"""The benchmark as a file: a smoke benchmark trains what is missing, resumes to nothing, writes
+the results page; a bad file is one line naming the file and the fix; runs of another protocol
+are refused."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def _bench(tmp_path, *args):
+    return subprocess.run([sys.executable, "-m", "hero_sumo", "benchmark", *map(str, args)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900)
+
+
+@pytest.mark.parametrize("text, says", [
+    ('[benchmark]\nmethod = ["hero"]\n[tasks.merge]\n', "unknown key(s) benchmark.method (did you mean benchmark.methods?)"),
+    ('[benchmark]\nseeds = "5"\n[tasks.merge]\n', "benchmark.seeds must be a whole number"),
+    ('[tasks.merge]\nmethods = ["hero", "madpg"]\n', "unknown method(s) madpg (did you mean maddpg?)"),
+    ('[tasks.merge]\nepsiodes = 3\n', "unknown key(s) tasks.merge.epsiodes (did you mean tasks.merge.episodes?)"),
+    ('[tasks.nowhere]\n', "tasks.nowhere:"),
+    ('[benchmark]\nseeds = 2\n', "no task: add a table [tasks.NAME]"),
+    ('[benchmark]\npreset = "smok"\n[tasks.merge]\n', "unknown preset smok (did you mean smoke?)"),
+    ('[tasks.merge\n', "not a valid TOML file"),
+])
+def test_a_bad_benchmark_file_is_one_line_naming_it_and_nothing_is_written(tmp_path, text, says):
+    f = tmp_path / "bench.toml"
+    f.write_text(text)
+    res = _bench(tmp_path, f, "--status")
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
+    assert res.stderr.startswith(f"error: {f}: ") and says in res.stderr, res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bench.toml"]
+
+
+@pytest.mark.slow
+def test_a_smoke_benchmark_trains_what_is_missing_writes_the_page_and_refuses_another_protocol(tmp_path):
+    f = tmp_path / "bench.toml"
+    f.write_text('[benchmark]\nmethods = ["hero"]\nseeds = 1\neval_episodes = 2\npreset = "smoke"\n'
+                 '[tasks.merge]\nepisodes = 2\n')
+    res = _bench(tmp_path, f, "--tasks", "mrge")
+    assert res.returncode == 2 and "unknown task(s) of this benchmark mrge (did you mean merge?)" in res.stderr
+    first = _bench(tmp_path, f)
+    assert first.returncode == 0, first.stdout[-2000:] + first.stderr[-2000:]
+    run = tmp_path / "merge" / "hero-s0"
+    cfg = json.loads((run / "config.json").read_text())
+    assert (cfg["algo"], cfg["seed"], cfg["episodes"], cfg["preset"]) == ("hero", 0, 2, "smoke")
+    assert cfg["skills_file"].endswith("skills/set-0/skills.pt")  # stage 1 with the run's own seed, shared by the methods
+    assert json.loads((tmp_path / "merge" / "skills" / "set-0" / "config.json").read_text())["seed"] == 0
+    assert (run / "checkpoints" / "policy.pt").is_file() and (tmp_path / "merge" / "skills" / "rule-0.json").is_file()
+    page = (tmp_path / "README.md").read_text()
+    assert "`hero-sumo benchmark bench.toml --report`" in page and "1 of 1 runs complete" in page
+    assert "## `merge` (merge-v1)" in page and "| hero | 1 |" in page and "| rule | 1 skill sets |" in page
+    summary = json.loads((tmp_path / "merge" / "summary.json").read_text())
+    assert summary["algos"]["hero"]["seeds"] == [0] and "last" in summary["algos"]["hero"]
+    again = _bench(tmp_path, f)
+    assert again.returncode == 0 and "start:" not in again.stdout  # nothing left to train
+    status = _bench(tmp_path, f, "--status")
+    assert status.returncode == 0 and "1/1" in status.stdout and "complete" in status.stdout
+    (run / "config.json").write_text(json.dumps({**cfg, "curriculum": "none"}))  # as an older protocol trained it
+    refused = _bench(tmp_path, f)
+    assert refused.returncode == 2 and "merge/hero-s0 (curriculum)" in refused.stderr and "Move them out" in refused.stderr
