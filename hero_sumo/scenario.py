@@ -2,7 +2,9 @@
 
 For scenario authors: validates a .sumocfg the way training does, prints what hero_sumo reads from
 it (the learners and their roles, lanes and routes, SUMO's own vehicles and flows, the SUMO
-settings forced on the command line) and, with --preview, writes a bird's-eye picture of the
+settings forced on the command line), warns about the likely mistakes at robot scale
+(``hero_sumo.task.lint``: car-scale lanes or vehicles, starts too close, traffic faster than the
+robots entering behind them, curves too tight) and, with --preview, writes a bird's-eye picture of the
 initial state. Bad input: one line on stderr and exit status 2, as the train CLI.
 """
 
@@ -15,6 +17,7 @@ from pathlib import Path
 
 from hero_sumo._cli import HelpFormatter
 from hero_sumo.sim.scenario import Scenario, ScenarioError, ScenarioWarning
+from hero_sumo.task.lint import lint
 from hero_sumo.task.roles import report
 
 
@@ -50,8 +53,8 @@ def main(argv=None) -> int:
             warnings.simplefilter("always", ScenarioWarning)
             sc = Scenario.load(args.scenario)
         print(report(sc))
-        for w in caught:
-            print(f"warning: {w.message}")
+        for w in [*(str(c.message) for c in caught), *lint(sc)]:
+            print(f"warning: {w}")
         if args.preview:
             print(f"preview: {preview(sc, Path(args.preview))}")
     except ScenarioError as exc:
