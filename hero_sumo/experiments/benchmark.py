@@ -148,7 +148,16 @@ def load(path: str | Path) -> Benchmark:
     eval_episodes = top.get("eval_episodes", 100)
     if eval_episodes < 1:
         raise BenchmarkError(path, f"benchmark.eval_episodes must be at least 1, got {eval_episodes}")
-    return Benchmark(path=path.resolve(), tasks=tasks, eval_episodes=eval_episodes)
+    return Benchmark(path=_relative(path), tasks=tasks, eval_episodes=eval_episodes)
+
+
+def _relative(path: Path) -> Path:
+    """``path`` relative to the working directory where it lies below it: what the benchmark writes
+    (the rule policy's rows name their skills, the page its command) then names no machine's folders."""
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        return path.resolve()
 
 
 def _scenario_path(name: str, path: Path) -> str:
@@ -275,7 +284,7 @@ def report(bench: Benchmark, tasks: list[Task], page: Path | None = None) -> Pat
         if missing:
             text += ["Not yet trained: " + "; ".join(missing) + ".", ""]
         sections.append("\n".join(text))
-    rel = bench.path.name if bench.path.parent == page.parent else str(bench.path)
+    rel = bench.path
     head = ["# Results", "",
             f"Written by `hero-sumo benchmark {rel} --report` from the run directories beside it; do not edit by hand. "
             f"{complete} of {total} runs complete.", "", "## The protocol", "", PROTOCOL, "",

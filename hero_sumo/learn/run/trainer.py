@@ -141,9 +141,9 @@ def _train(cfg: TrainConfig, run: RunDir, resume: bool, progress: bool, skills_o
             _stage_one(cfg, run_dir, log, progress, t0)
             timings["stage1_s"] = time.perf_counter() - t0
         if skills_only:
-            result = {"skills": str(skills_path), **run.read_json(rundir.SKILLS_EVAL), "timings": timings}
-            atomic_json(result, run.skills_eval)
-            return result
+            result = {**run.read_json(rundir.SKILLS_EVAL), "timings": timings}
+            atomic_json({"skills": skills_path.name, **result}, run.skills_eval)  # named within the run: it moves with it
+            return {"skills": str(skills_path), **result}
         skills_agent = load_skills(skills_path)
 
         # ---- stage 2: the high level -----------------------------------------------------------
