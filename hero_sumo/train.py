@@ -29,10 +29,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a config file: TOML (TrainConfig's fields; tables [learner], [env], [sac], [skills_env]) or a "
                         "run's config.json; the other flags override it")
     p.add_argument("--algo", metavar="{" + ",".join(algos()) + "}", help="the stage-2 learner (default: hero)")
+    values = "; ".join(f"{name}: " + (", ".join(f"{k}={v}" for k, v in preset.items()) or "the task's and TrainConfig's")
+                       for name, preset in PRESETS.items())
     p.add_argument("--preset", choices=list(PRESETS),
-                   help="smoke: under a minute, for tests; default: 10-15 min on 2 cores; paper: 14,000 episodes as in the "
-                        "paper (default: default)")
-    p.add_argument("--episodes", type=int, help="stage-2 episodes (overrides the preset)")
+                   help="smoke: under a minute, for tests; default: the task file's budget (merge: 10-15 min on 2 cores); "
+                        f"paper: 14,000 episodes as in the paper (default: default). Their values: {values}")
+    p.add_argument("--episodes", type=int, help="stage-2 episodes (default: the task file's [train] table, else 600; "
+                                                "a preset's over it)")
     p.add_argument("--seed", type=int, help="the run's seed: one seed, one trajectory (default: 0)")
     p.add_argument("--eval-episodes", type=int, help="greedy evaluation episodes after training (0: none, e.g. tuning runs)")
     p.add_argument("--run-dir", help="default: runs/<scenario>-<algo>-<preset>-s<seed>")
