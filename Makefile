@@ -8,7 +8,7 @@ TRAIN_ARGS ?=
 # test processes (pytest-xdist; pyproject.toml says which tests share one)
 TEST_WORKERS ?= 2
 
-.PHONY: venv train test test-fast bench networks lint clean
+.PHONY: venv train test test-fast bench benchmark networks lint clean
 
 $(BIN)/.installed: pyproject.toml constraints-cpu.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -30,6 +30,12 @@ test-fast: venv
 
 bench: venv
 	$(BIN)/python -m hero_sumo.bench $(SCENARIO)
+
+# the benchmark: every missing run of results/benchmark.toml (resumable; BENCHMARK_ARGS="--methods hero maac"
+# to train some first), then the results page results/README.md
+BENCHMARK_ARGS ?=
+benchmark: venv
+	$(BIN)/python -m hero_sumo benchmark results/benchmark.toml $(BENCHMARK_ARGS)
 
 # Rebuild the committed networks from their plain-XML sources with the netconvert shipped in eclipse-sumo.
 networks: venv

@@ -2,7 +2,7 @@
 generated straight 4-lane roads (hero_sumo.sim.generate), every robot reading a 64x64 camera and a
 360-ray lidar each step.
 
-    python benchmarks/scale.py [--robots 3 5 10 20] [--vehicles 0 50 200] [--steps 100] [--out results/benchmarks]
+    python benchmarks/scale.py [--robots 3 5 10 20] [--vehicles 0 50 200] [--steps 100] [--out benchmarks/results]
                                [--name scale] [--bench-arg=--lidar-cast=boxes ...]
 
 Each (N, M) runs in a fresh process, one after the other. Prints a markdown table (ms per step,
@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     p.add_argument("--robots", type=int, nargs="+", default=[3, 5, 10, 20])
     p.add_argument("--vehicles", type=int, nargs="+", default=[0, 50, 200])
     p.add_argument("--steps", type=int, default=100)
-    p.add_argument("--out", type=Path, default=ROOT / "results" / "benchmarks")
+    p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     p.add_argument("--name", default="scale", help="the outputs' name: OUT/NAME.json, OUT/NAME.png")
     p.add_argument("--bench-arg", action="append", default=[], metavar="ARG", help="passed to every bench run")
     a = p.parse_args(argv)

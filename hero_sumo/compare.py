@@ -1,7 +1,7 @@
 """python -m hero_sumo.compare RUN_DIR [RUN_DIR ...] [--out DIR] [--readme README.md]
-python -m hero_sumo.compare --train SCENARIO --seeds 10 --out results/merge [--algos ...] [--parallel 2]
-python -m hero_sumo.compare --tune SCENARIO --out results/merge [--algos ...]
-python -m hero_sumo.compare --across results/merge results/merge_traffic ... [--readme README.md [--block NAME]]
+python -m hero_sumo.compare --train SCENARIO --seeds 10 --out series/merge [--algos ...] [--parallel 2]
+python -m hero_sumo.compare --tune SCENARIO --out series/merge [--algos ...]
+python -m hero_sumo.compare --across series/merge series/merge_traffic ... [--readme README.md [--block NAME]]
 
 The paper's comparison, with the statistics of Agarwal et al. (2021, ``rliable``): per method and
 metric the interquartile mean (IQM) and the mean, each with a stratified-bootstrap 95% interval
@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="hero-sumo compare", description=__doc__,
                                 formatter_class=HelpFormatter)
     p.add_argument("runs", nargs="*", type=Path, help="complete run directories (config.json + eval.json) to compare")
-    p.add_argument("--out", type=Path, default=Path("results/merge"), help="the comparison's folder (summary.json, table.md, plots, runs of --train)")
+    p.add_argument("--out", type=Path, default=Path("comparison"), help="the comparison's folder (summary.json, table.md, plots, runs of --train)")
     p.add_argument("--train", metavar="SCENARIO", help="train the whole series on SCENARIO into --out (resumable)")
     p.add_argument("--tune", metavar="SCENARIO", help="run the equal tuning grid on SCENARIO, writing --out/tuning.json")
     p.add_argument("--seeds", type=int, default=10, help="with --train: reporting seeds 0..N-1")

@@ -3,7 +3,7 @@
      plus robot-like SUMO cars ("peer": a robot's size and colour, 0.10 m/s) 0.6-1.5 m ahead in the lanes
      next to each robot, so that lane changes are learned with robots close in the target lane, as
      three_lane.sumocfg has them. The skills of skills_three_lane_traffic overshoot into the next lane
-     there (results/three_lane_skills/README.md). -->
+     there: their lane change drives through the gap these cars leave. -->
 <routes>
     <vType id="robot" length="0.20" width="0.15" minGap="0.05" maxSpeed="0.20" accel="0.1" decel="0.2"
            emergencyDecel="0.4" sigma="0" color="0,0.6,1">

@@ -2,8 +2,7 @@
 <!-- Stage 1 on the three-lane road with robot-like cars ahead of AND behind each robot in the lanes
      next to it, at the speeds the options drive the robots (slow 0.04, cruise 0.10, fast 0.14 m/s):
      skills_three_lane_close.rou.xml has them only ahead and all at 0.10 m/s, and its skills' lane
-     change still met a robot of lane 1 in 9 of 12 collisions on three_lane
-     (results/three_lane_skills/README.md). Each robot: a peer 0.6-0.8 m ahead and one 0.6-0.7 m
+     change still met a robot of lane 1 in 9 of 12 collisions on three_lane. Each robot: a peer 0.6-0.8 m ahead and one 0.6-0.7 m
      behind in every lane beside it; the peer behind is the faster one where it can close in. -->
 <routes>
     <vType id="robot" length="0.20" width="0.15" minGap="0.05" maxSpeed="0.20" accel="0.1" decel="0.2"

@@ -85,8 +85,9 @@ def checkpoint_file(run_dir, which: str = "best") -> Path:
         if (ckpts / name).is_file():
             return ckpts / name
     have = sorted(p.name for p in ckpts.glob("*.pt")) if ckpts.is_dir() else []
-    hint = (f"it has {', '.join(have)}" + ("; use --checkpoint best" if rundir.BEST in have else "")) if have else \
-        "it has none (committed series keep best.pt of some runs only; train the run to get its weights)"
+    best = rundir.BEST in have or rundir.POLICY in have
+    hint = (f"it has {', '.join(have)}" + ("; use --checkpoint best" if best else "")) if have else \
+        "it has none (a committed run keeps checkpoints/policy.pt; train the run again to get its weights)"
     raise FileNotFoundError(f"{ckpts / order[0]}: this run has no {which} checkpoint; {hint}")
 
 

@@ -51,7 +51,7 @@ def test_render_refuses_a_video_it_cannot_write_before_running_the_episode(tmp_p
 
 def test_evaluate_names_the_checkpoint_a_committed_run_keeps(tmp_path):
     res = _run(tmp_path, "hero_sumo.evaluate", ROOT / "results/merge/hero-s0", "--checkpoint", "last", "--episodes", "1")
-    assert res.returncode == 2 and "it has best.pt; use --checkpoint best" in res.stderr and res.stderr.count("\n") == 1
+    assert res.returncode == 2 and "it has policy.pt; use --checkpoint best" in res.stderr and res.stderr.count("\n") == 1
     res = _run(tmp_path, "hero_sumo.evaluate", ROOT / "results/merge/hero-s0", "--video", tmp_path / "ep.webm")
     assert res.returncode == 2 and "must end in .mp4 or .gif" in res.stderr
 

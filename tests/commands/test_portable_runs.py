@@ -3,7 +3,6 @@ names its scenario and skills relative to itself (older runs: relative to where 
 absolute), and evaluate finds them, or says exactly what to pass."""
 
 import json
-import re
 import shutil
 import subprocess
 import sys
@@ -12,7 +11,7 @@ import pytest
 
 from tests.support import ROOT
 
-COMMITTED = ROOT / "results" / "merge" / "hero-s0"  # a committed run with its best.pt
+COMMITTED = ROOT / "results" / "merge" / "hero-s0"  # a committed run of the benchmark: its policy.pt alone
 SKILLS_SET = ROOT / "results" / "merge" / "skills" / "set-0"
 
 
@@ -42,7 +41,7 @@ def test_a_cloned_run_evaluates_from_any_folder_and_on_a_scenario_named(cloned_s
     res = _evaluate(other, cloned_series, "--episodes", "1")
     assert res.returncode == 0, res.stderr
     ev = json.loads((cloned_series / "eval_1ep.json").read_text())  # the committed 100-episode eval.json is kept
-    assert ev["episodes"] == 1 and ev["checkpoint"] == "best.pt"
+    assert ev["episodes"] == 1 and ev["checkpoint"] == "policy.pt"
     assert not ev["scenario"].startswith("/")  # recorded relative to the run directory
     res = _evaluate(other, cloned_series, "--episodes", "1", "--scenario", "merge_traffic")
     assert res.returncode == 0, res.stderr
@@ -95,30 +94,26 @@ def test_a_run_keeps_its_evaluated_policy_small_and_it_evaluates_alone(smoke_run
         assert alone[key] == full[key], key
 
 
-# the series trained before 0.3 kept only seed 0's best.pt (results/README.md); no other may lack weights
-WITHOUT_WEIGHTS = {"benchmarks", "generalisation", "merge", "merge_defaults", "merge_skills_traffic", "merge_traffic",
-                   "merge_traffic_early", "merge_zero_target", "s_bend", "three_lane"}
-
-
-def test_every_committed_run_since_0_3_keeps_the_weights_its_evaluation_read():
+def test_every_committed_run_keeps_the_weights_its_evaluation_read_and_nothing_more():
     runs = sorted(p.parent for p in (ROOT / "results").rglob("eval.json"))
-    weighted = [d for d in runs if (d / "checkpoints" / "policy.pt").is_file() or (d / "checkpoints" / "best.pt").is_file()]
-    unweighted = {d.relative_to(ROOT / "results").parts[0] for d in runs if d not in weighted}
-    assert unweighted <= WITHOUT_WEIGHTS, f"runs without checkpoints/policy.pt: {sorted(unweighted - WITHOUT_WEIGHTS)}"
-    assert len(weighted) >= 40  # merge_ablation, merge_traffic_v03, ... and every seed 0
+    assert runs, "the benchmark has no committed run"
+    assert [d for d in runs if not (d / "checkpoints" / "policy.pt").is_file()] == []
+    heavy = [p for p in (ROOT / "results").rglob("*.pt") if p.name not in ("policy.pt", "skills.pt")]
+    assert heavy == []  # no best.pt, last.pt or replay beside the policy: a clone stays small
 
 
-def test_results_readme_names_exactly_the_series_trained_before_0_3():
-    """results/README.md's "Two protocols" paragraph lists the series whose runs carry no curriculum
-    in config.json (trained before 0.3); every later series has it in every run."""
-    text = (ROOT / "results" / "README.md").read_text()
-    paragraph = text[text.index("**Two protocols.**"):text.index("were trained before 0.3")]
-    listed = set(re.findall(r"`([a-z0-9_]+)/`", paragraph))
-    configs = {c: c.relative_to(ROOT / "results").parts[0] for c in (ROOT / "results").rglob("config.json")}
-    series = set(configs.values())
-    old = {name for c, name in configs.items() if "curriculum" not in json.loads(c.read_text())}
-    assert old - {"benchmarks"} <= listed, f"series before 0.3 missing from results/README.md: {sorted(old - listed)}"
-    assert not (listed & series) - old, f"listed as before 0.3 but trained with a curriculum: {sorted((listed & series) - old)}"
+def test_every_committed_run_is_the_benchmarks_under_the_protocol_train_gives_today(monkeypatch):
+    """results/ holds the benchmark alone: each run directory is a (task, method, seed) of
+    results/benchmark.toml, trained with what train gives by default."""
+    from hero_sumo.experiments import benchmark
+
+    monkeypatch.chdir(ROOT)
+    bench = benchmark.load("results/benchmark.toml")
+    tasks = bench.select()
+    assert benchmark.off_protocol(bench, tasks) == []
+    expected = {d.resolve() for t in tasks for _, _, d in t.runs(bench.out)}
+    committed = {p.parent.resolve() for p in (ROOT / "results").rglob("config.json") if p.parent.parent.name != "skills"}
+    assert committed <= expected, sorted(str(d) for d in committed - expected)
 
 
 def test_a_run_directory_copied_alone_evaluates_and_exports_anywhere(smoke_run, tmp_path):

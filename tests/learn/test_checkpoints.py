@@ -52,13 +52,13 @@ def test_a_missing_checkpoint_names_the_ones_the_run_has(tmp_path):
         checkpoint_file(tmp_path, "last")
 
 
-def test_evaluate_on_a_truncated_best_pt_is_one_line_and_exit_2(tmp_path):
+def test_evaluate_on_a_truncated_policy_pt_is_one_line_and_exit_2(tmp_path):
     run = tmp_path / "hero-s0"
-    shutil.copytree(ROOT / "results" / "merge" / "hero-s0", run)
-    best = run / "checkpoints" / "best.pt"
+    shutil.copytree(ROOT / "results" / "merge" / "hero-s0", run)  # a committed run: its policy.pt alone
+    best = run / "checkpoints" / "policy.pt"
     best.write_bytes(best.read_bytes()[:1000])
     res = subprocess.run([sys.executable, "-m", "hero_sumo.evaluate", str(run), "--episodes", "1",
                           "--skills", str(ROOT / "results/merge/skills/set-0/skills.pt")], cwd=tmp_path,
                          capture_output=True, text=True, timeout=300)
-    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "best.pt" in res.stderr and "Traceback" not in res.stderr
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "policy.pt" in res.stderr and "Traceback" not in res.stderr
     assert not (run / "eval_1ep.json").exists()  # nothing written

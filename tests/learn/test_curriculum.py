@@ -181,7 +181,7 @@ def test_the_teacher_term_fades_over_its_share_of_the_run():
 def test_checkpoint_selection_counts_leaving_the_road_as_a_failure_as_a_collision():
     from hero_sumo.learn.run.trainer import _score
 
-    # merge_traffic, HERO seed 0 (results/merge_traffic_curriculum): episode 300 against episode 600
+    # merge_traffic, a HERO run's validations: episode 300 against episode 600
     early = {"success_rate": 0.45, "collision_rate": 0.50, "off_road_rate": 0.05, "mean_episode_reward": 4.9}
     late = {"success_rate": 0.05, "collision_rate": 0.05, "off_road_rate": 0.90, "mean_episode_reward": -1.2}
     assert _score(early) > _score(late)
