@@ -2,11 +2,18 @@
 the results page; a bad file is one line naming the file and the fix; runs of another protocol
 are refused."""
 
+import csv
 import json
 import subprocess
 import sys
 
 import pytest
+
+
+def _rows(run_dir):
+    """metrics.csv's stage-2 rows without the wall-clock column."""
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        return [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(fh) if r["stage"] == "option"]
 
 
 def _bench(tmp_path, *args):
@@ -53,6 +60,11 @@ def test_a_smoke_benchmark_trains_what_is_missing_writes_the_page_and_refuses_an
     assert "## `merge` (merge-v1)" in page and "| hero | 1 |" in page and "| rule | 1 skill sets |" in page
     summary = json.loads((tmp_path / "merge" / "summary.json").read_text())
     assert summary["algos"]["hero"]["seeds"] == [0] and "last" in summary["algos"]["hero"]
+    alone = subprocess.run([sys.executable, "-m", "hero_sumo.train", "merge", "--preset", "smoke", "--episodes", "2",
+                            "--eval-episodes", "2", "--run-dir", str(tmp_path / "alone"), "--no-progress"], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=600)
+    assert alone.returncode == 0, alone.stderr[-2000:]
+    assert _rows(tmp_path / "alone") == _rows(run)  # train with no option is the benchmark's run: every row the same
     again = _bench(tmp_path, f)
     assert again.returncode == 0 and "start:" not in again.stdout  # nothing left to train
     status = _bench(tmp_path, f, "--status")
