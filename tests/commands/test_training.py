@@ -159,12 +159,14 @@ def _weights_moved(run_dir, algo):
 @pytest.mark.parametrize("algo", ["hero-noom-actor", "hero-noom-target", "hero-central", "hero-shared", "hero-roles", "idqn", "coma", "maddpg", "maac"])
 def test_each_algorithm_trains_moves_its_weights_and_evaluates_on_its_smoke_preset(tiny_skills, tmp_path, algo):
     """The smoke preset is far too short to learn the task: this checks the whole path of every
-    algorithm (updates with finite losses that move every network, checkpoints, the evaluation)."""
+    algorithm (updates with finite losses that move every network, checkpoints, the evaluation),
+    with its rollout worker, in this process (the command line is hero's, above)."""
+    from hero_sumo.learn.run.trainer import make_config, train
+
     run_dir = tmp_path / algo
-    out = _run(["hero_sumo.train", str(MERGE), "--preset", "smoke", "--algo", algo, "--skills", str(tiny_skills),
-                "--run-dir", str(run_dir), "--no-progress", "--select", "0",  # the final selection: tested on hero below
-                *(["--env", "observe_role=true"] if algo == "hero-roles" else [])])
-    assert out.returncode == 0, out.stderr[-3000:]
+    cfg = make_config(str(MERGE), "smoke", algo=algo, skills_file=str(tiny_skills), select_top=0,  # selection: hero's, below
+                      **({"env": {"observe_role": True}} if algo == "hero-roles" else {}))
+    train(cfg, run_dir, progress=False)
     ev = json.loads((run_dir / "eval.json").read_text())
     assert ev["algo"] == algo and ev["episodes"] == 3
     _rates_are_counts(ev)
