@@ -9,9 +9,10 @@ task files' ``[train]`` tables, the trainer's defaults), so that each run of the
     methods = ["hero", "idqn", "maac"]   # every task's, unless the task names its own
     seeds = 5                            # reporting seeds 0..N-1
     eval_episodes = 100
+    # preset = "smoke"                   # every run at a preset (a test's benchmark); default: none
 
     [tasks.merge]
-    seeds = 10
+    seeds = 10                           # a task may also name its methods, episodes, description
 
     [tasks.bend_heldout]                 # trained on merge and s_bend, reported on bend_heldout
     scenario = "merge"
@@ -21,7 +22,8 @@ task files' ``[train]`` tables, the trainer's defaults), so that each run of the
 
 Run s of a task uses the skills of stage 1 with seed s (``OUT/TASK/skills/set-S``, trained once
 and shared by the task's methods): stage 1 is a function of the seed alone, so a run with those
-skills is the run ``train`` makes from scratch, bit for bit.
+skills is the run ``train`` makes from scratch: the same episodes, rewards and losses
+(``tests/commands/test_benchmark.py`` compares every row).
 """
 
 from __future__ import annotations
