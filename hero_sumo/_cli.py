@@ -41,3 +41,20 @@ def unknown_names(unknown, valid, what: str) -> str:
     the valid ones."""
     named = ", ".join(f"{u}{did_you_mean(u, valid)}" for u in sorted(unknown))
     return f"unknown {what} {named}; valid: {', '.join(sorted(valid))}"
+
+
+_KINDS = {int: "a whole number", str: "a string", dict: "a table", list: "a list of strings"}
+
+
+def table_problem(d: dict, keys: dict, prefix: str = "") -> str | None:
+    """What is wrong with a TOML table ``d`` whose keys and types are ``keys`` (name -> int, str,
+    dict or list of strings), as one line naming the key (``prefix`` before it); None if nothing."""
+    unknown = set(d) - set(keys)
+    if unknown:
+        return unknown_names({prefix + k for k in unknown}, [prefix + k for k in keys], "key(s)")
+    for key, kind in keys.items():
+        value = d.get(key)
+        if key in d and (not isinstance(value, kind) or isinstance(value, bool)
+                         or (kind is list and not all(isinstance(x, str) for x in value))):
+            return f"{prefix}{key} must be {_KINDS[kind]}, got {value!r}"
+    return None

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hero_sumo._cli import tomllib, unknown_names
+from hero_sumo._cli import table_problem, tomllib
 
 TASK_KEYS = {"version": int, "description": str, "train": dict}
 TRAIN_KEYS = {"episodes": int, "skills_scenario": str}  # TrainConfig's fields a task may set
@@ -38,13 +38,9 @@ def read_task_file(path: Path, error) -> dict:
 
 
 def _check_table(d: dict, keys: dict, path: Path, error, prefix: str) -> None:
-    unknown = set(d) - set(keys)
-    if unknown:
-        raise error(path, unknown_names({prefix + k for k in unknown}, [prefix + k for k in keys], "key(s)"))
-    for key, kind in keys.items():
-        if key in d and (not isinstance(d[key], kind) or isinstance(d[key], bool)):
-            what = {int: "a whole number", str: "a string", dict: "a table"}[kind]
-            raise error(path, f"{prefix}{key} must be {what}, got {d[key]!r}")
+    problem = table_problem(d, keys, prefix)
+    if problem:
+        raise error(path, problem)
 
 
 def training_defaults(path: Path, error) -> dict:
