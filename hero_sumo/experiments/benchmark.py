@@ -31,7 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hero_sumo._cli import tomllib, unknown_names
+from hero_sumo._cli import table_problem, tomllib, unknown_names
 from hero_sumo.rundir import RunDir
 
 BENCHMARK_KEYS = {"methods": list, "seeds": int, "eval_episodes": int, "preset": str}
@@ -172,25 +172,21 @@ def _scenario_path(name: str, path: Path) -> str:
 
 
 def _keys(d: dict, keys: dict, path: Path, prefix: str) -> None:
-    unknown = set(d) - set(keys)
-    if unknown:
-        raise BenchmarkError(path, unknown_names({prefix + k for k in unknown}, [prefix + k for k in keys], "key(s)"))
-    for key, kind in keys.items():
-        value = d.get(key)
-        if key in d and (not isinstance(value, kind) or isinstance(value, bool)
-                         or (kind is list and not all(isinstance(x, str) for x in value))):
-            what = {int: "a whole number", str: "a string", dict: "a table", list: "a list of strings"}[kind]
-            raise BenchmarkError(path, f"{prefix}{key} must be {what}, got {value!r}")
+    problem = table_problem(d, keys, prefix)
+    if problem:
+        raise BenchmarkError(path, problem)
 
 
 def status(bench: Benchmark, tasks: list[Task]) -> list[dict]:
     """Per task and method: the runs complete (an eval.json) and the seeds missing."""
     rows = []
     for t in tasks:
-        for m in t.methods:
-            done = [s for s in range(t.seeds) if RunDir(bench.out / t.name / f"{m}-s{s}").eval.exists()]
-            rows.append({"task": t.name, "method": m, "complete": len(done), "of": t.seeds,
-                         "missing": [s for s in range(t.seeds) if s not in done]})
+        missing = {m: [] for m in t.methods}
+        for m, s, d in t.runs(bench.out):
+            if not RunDir(d).eval.exists():
+                missing[m].append(s)
+        rows += [{"task": t.name, "method": m, "complete": t.seeds - len(ms), "of": t.seeds, "missing": ms}
+                 for m, ms in missing.items()]
     return rows
 
 
@@ -265,10 +261,12 @@ def report(bench: Benchmark, tasks: list[Task], page: Path | None = None) -> Pat
         out = bench.out / t.name
         runs = [d for _, _, d in t.runs(bench.out) if RunDir(d).eval.exists()]
         shown_on = t.eval_on[0] if t.eval_on else t.scenario
-        title = f"## `{t.name}` ({Scenario.load(shown_on).task_id})"
+        shown = Scenario.load(shown_on)
+        trained_on = ", ".join(Path(s).stem for s in (t.scenario, *t.mix))
+        title = f"## `{t.name}` ({shown.task_id})"
         if t.eval_on:
-            title += f": trained on {', '.join(Path(s).stem for s in (t.scenario, *t.mix))}, evaluated on {Path(shown_on).stem}"
-        text = [title, "", t.description or Scenario.load(shown_on).task.get("description", ""), ""]
+            title += f": trained on {trained_on}, evaluated on {Path(shown_on).stem}"
+        text = [title, "", t.description or shown.task.get("description", ""), ""]
         if not runs:
             sections.append("\n".join([*text, "No run is complete yet.", ""]))
             continue
@@ -277,7 +275,7 @@ def report(bench: Benchmark, tasks: list[Task], page: Path | None = None) -> Pat
         summary = write(runs, out, t.eval_on)
         held = summary.get("transfer", {}).get(Path(shown_on).stem) if t.eval_on else None
         headline[t.name] = {"algos": held} if held is not None else summary
-        text += [f"On {', '.join(Path(s).stem for s in (t.scenario, *t.mix))}, trained on:" if t.eval_on else
+        text += [f"On {trained_on}, trained on:" if t.eval_on else
                  f"{len(runs)} run{'s' * (len(runs) != 1)}:", "", table(summary), ""]
         if held is not None:
             text += [transfer_table(Path(shown_on).stem, held), ""]
@@ -286,9 +284,8 @@ def report(bench: Benchmark, tasks: list[Task], page: Path | None = None) -> Pat
         if missing:
             text += ["Not yet trained: " + "; ".join(missing) + ".", ""]
         sections.append("\n".join(text))
-    rel = bench.path
     head = ["# Results", "",
-            f"Written by `hero-sumo benchmark {rel} --report` from the run directories beside it; do not edit by hand. "
+            f"Written by `hero-sumo benchmark {bench.path} --report` from the run directories beside it; do not edit by hand. "
             f"{complete} of {total} runs complete.", "", "## The protocol", "", PROTOCOL, "",
             *([f"These runs use the preset `{tasks[0].preset}`, whose budgets replace the ones above.", ""]
               if tasks and tasks[0].preset != "default" else []),

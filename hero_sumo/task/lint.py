@@ -27,15 +27,16 @@ MIN_RADIUS = DRIVE_V_MAX / KEEP_OMEGA  # m: the tightest curve keep lane follows
 
 def lint(sc: Scenario) -> list[str]:
     """Every warning for ``sc``, in the order of the list above."""
-    traffic = list(_traffic(sc))
+    roots = [(f, SafeET.parse(f, forbid_dtd=True).getroot()) for f in sc.route_files]  # each file read once
+    routes = {r.get("id"): tuple(r.get("edges", "").split()) for _, root in roots for r in root.iter("route") if r.get("id")}
+    traffic = [(f, el, vt, _route_edges(routes, el)) for f, el, vt in _traffic(sc, roots)]
     return [*_car_lanes(sc), *_car_vehicles(sc, traffic), *_close_starts(sc, traffic), *_fast_behind(sc, traffic),
             *_curves(sc)]
 
 
-def _traffic(sc: Scenario):
-    """(file, element, vType) of every <vehicle>/<flow>/<trip> that is not a learner."""
-    for f in sc.route_files:
-        root = SafeET.parse(f, forbid_dtd=True).getroot()
+def _traffic(sc: Scenario, roots):
+    """(file, element, vType) of every <vehicle>/<flow>/<trip> of the route files that is not a learner."""
+    for f, root in roots:
         for el in (e for tag in ("vehicle", "flow", "trip") for e in root.iter(tag)):
             vt = sc.vtypes.get(el.get("type", "DEFAULT_VEHTYPE"))
             if vt is None or vt.role != "learner":
@@ -55,7 +56,7 @@ def _car_lanes(sc: Scenario) -> list[str]:
 
 def _car_vehicles(sc: Scenario, traffic) -> list[str]:
     out, seen = [], set()
-    for f, el, vt in traffic:
+    for f, el, vt, _ in traffic:
         if vt is None:  # SUMO's DEFAULT_VEHTYPE: a 5 m passenger car
             out.append(f"{f}: {el.tag} '{el.get('id')}' has no vType hero_sumo knows (SUMO's default: a 5 m car at up to "
                        f"55 m/s); give it a robot-scale vType, e.g. length=\"0.20\" width=\"0.15\" maxSpeed=\"0.06\"")
@@ -74,15 +75,14 @@ def _number(value: str | None, default: float = 0.0) -> float | None:
     try:
         return float(value)
     except ValueError:
-        return default if value in ("base", "0") else None
+        return default if value == "base" else None
 
 
 def _starts(sc: Scenario, traffic) -> list[tuple[str, str, int, float, float, float]]:
     """(id, first edge, lane, depart position, length, minGap) of the vehicles whose start is known:
     the learners, and SUMO vehicles with a numeric departLane and departPos departing at 0."""
     starts = [(s.id, s.route_edges[0], s.depart_lane, s.depart_pos, s.vtype.length, s.vtype.min_gap) for s in sc.learners]
-    for _, el, vt in traffic:
-        edges = _route_edges(sc, el)
+    for _, el, vt, edges in traffic:
         lane, pos = el.get("departLane"), _number(el.get("departPos"), default=None)
         if vt is None or el.tag != "vehicle" or not edges or pos is None or not (lane or "").isdigit():
             continue
@@ -106,13 +106,10 @@ def _close_starts(sc: Scenario, traffic) -> list[str]:
     return out
 
 
-def _route_edges(sc: Scenario, el) -> tuple[str, ...]:
+def _route_edges(routes: dict, el) -> tuple[str, ...]:
+    """The edges a vehicle or flow drives: its route by id, its own <route>, or its trip's start."""
     if el.get("route"):
-        for f in sc.route_files:
-            for r in SafeET.parse(f, forbid_dtd=True).getroot().iter("route"):
-                if r.get("id") == el.get("route"):
-                    return tuple(r.get("edges", "").split())
-        return ()
+        return routes.get(el.get("route"), ())
     if el.get("from"):
         return (el.get("from"),)
     inner = el.find("route")
@@ -121,10 +118,10 @@ def _route_edges(sc: Scenario, el) -> tuple[str, ...]:
 
 def _fast_behind(sc: Scenario, traffic) -> list[str]:
     out = []
-    for f, el, vt in traffic:
+    for f, el, vt, edges in traffic:
         if vt is None or vt.role == "blocker" or vt.max_speed <= DRIVE_V_MAX:
             continue
-        edges, lane = _route_edges(sc, el), el.get("departLane", "")
+        lane = el.get("departLane", "")
         behind = [s for s in sc.learners if edges and edges[0] == s.route_edges[0]
                   and (not lane.isdigit() or int(lane) == s.depart_lane)
                   and (_number(el.get("departPos")) or 0.0) < s.depart_pos]
