@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     command = importlib.import_module(f"hero_sumo.{argv[0]}")
     sys.argv = [f"hero-sumo {argv[0]}", *argv[1:]]
-    return int(command.main(argv[1:]) or 0)
+    return int(getattr(command, "cli", command.main)(argv[1:]) or 0)  # a command's program form where it has one
 
 
 if __name__ == "__main__":

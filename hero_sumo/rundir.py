@@ -53,6 +53,7 @@ EVAL_RULE = "eval_rule.json"
 CURVES = "curves.png"
 TB = "tb"
 LOCK = ".lock"
+SCRATCH = ".tmp"  # the trainer's temporary files while it runs (SUMO's saved state, Bullet's meshes)
 CHECKPOINTS = "checkpoints"
 BEST = "best.pt"
 LAST = "last.pt"
@@ -116,6 +117,7 @@ class RunDir:
     curves = property(lambda self: self.path / CURVES)
     tb = property(lambda self: self.path / TB)
     lock_file = property(lambda self: self.path / LOCK)
+    scratch = property(lambda self: self.path / SCRATCH)
     checkpoints = property(lambda self: self.path / CHECKPOINTS)
     best = property(lambda self: self.path / CHECKPOINTS / BEST)
     last = property(lambda self: self.path / CHECKPOINTS / LAST)

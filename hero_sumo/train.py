@@ -198,7 +198,32 @@ def describe(cfg, resume: bool = False) -> str:
     return line
 
 
-def main(argv=None) -> int:
+def _confine(cfg, run_dir: str) -> str | None:
+    """From here on this process and its workers write beneath the run directory alone, whatever
+    the scenario tells SUMO (None), or why not. Ray's processes write their session files where
+    Ray keeps them, so a run on Ray is not confined."""
+    from hero_sumo.rundir import RunDir
+    from hero_sumo.sim.confine import confine_writes
+
+    if cfg.ray:
+        return "a run on Ray is not confined (its processes write where Ray keeps its sessions)"
+    run = RunDir(run_dir)
+    if run.path.exists() and not run.path.is_dir():
+        return None  # the trainer refuses it, in one line
+    try:
+        return confine_writes([run.path], removable=[run.path.resolve().parent], scratch=run.scratch)
+    except OSError as exc:  # a folder that cannot be made: the trainer says so in one line
+        return f"{exc.strerror or exc}"
+
+
+def cli(argv=None) -> int:
+    """``hero-sumo train`` as a program: :func:`main` with the process's writes confined to the
+    run directory (:mod:`hero_sumo.sim.confine`; a process cannot be let out again, so a caller
+    of :func:`main` in its own process is not confined)."""
+    return main(argv, confine=True)
+
+
+def main(argv=None, confine: bool = False) -> int:
     args = build_parser().parse_args(argv)
     from hero_sumo.learn.checkpoints import CorruptCheckpoint, NonFiniteLoss
     from hero_sumo.learn.run.trainer import train
@@ -215,8 +240,13 @@ def main(argv=None) -> int:
         return 2
     run_dir = args.run_dir or f"runs/{Path(cfg.scenario).stem}-{cfg.algo}-{cfg.preset}-s{cfg.seed}"
     print(describe(cfg, args.resume), flush=True)
+    new = not Path(run_dir).exists()  # confining makes the folder
+    not_confined = _confine(cfg, run_dir) if confine else None
+    if not_confined:
+        print(f"note: writes are not confined to {run_dir}: {not_confined}", flush=True)
     try:
-        result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress, skills_only=args.skills_only)
+        result = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress, skills_only=args.skills_only,
+                       new=new)
     except (ScenarioError, FileNotFoundError, FileExistsError, CorruptCheckpoint, RunLocked, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -248,4 +278,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(cli())

@@ -11,12 +11,14 @@ Every verb returns a :class:`SumoState`: plain data, so it crosses a pipe unchan
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
+import sys
 import tempfile
 import threading
-import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from hero_sumo.sim.scenario import Scenario, ScenarioError
 
@@ -73,14 +75,21 @@ class _LocalSumo:
         """Back to the scenario's start. A seed reloads SUMO with ``--seed``; None restores the
         saved initial state (``loadState``, several times faster; SUMO's RNG then continues)."""
         ls = self._ls
+        said = ""
         try:
             if seed is not None or self._state_file is None:
                 args = self.scenario.sumo_args(seed if seed is not None else 0, self.warnings)
-                if self._running:
-                    ls.load(args)
-                else:
-                    ls.start(["sumo", *args])
-                    self._running = True
+                with self._sumo_messages() as said_file:
+                    try:
+                        if self._running:
+                            ls.load(args)
+                        else:
+                            ls.start(["sumo", *args])
+                            self._running = True
+                    finally:
+                        said = said_file.read_text(errors="replace").strip() if said_file.exists() else ""
+                if said:  # what SUMO printed while loading (its warnings), printed as it would have been
+                    print(said, file=sys.stderr)
                 ls.simulationStep()  # inserts the vehicles departing at the begin time
                 self._state_file = os.path.join(self._tmpdir.name, "initial.xml")
                 ls.simulation.saveState(self._state_file)
@@ -88,7 +97,9 @@ class _LocalSumo:
                 ls.simulation.loadState(self._state_file)
         except ls.TraCIException as exc:
             self._running = self._running and self._alive()
-            raise ScenarioError(self.scenario.path, f"SUMO refused the scenario: {exc} (run `sumo -c {self.scenario.path}` for details)") from None
+            errors = [line.removeprefix("Error: ").strip() for line in said.splitlines() if line.startswith("Error")]
+            why = "; ".join(errors) or str(exc)
+            raise ScenarioError(self.scenario.path, f"SUMO refused the scenario: {why} (run `sumo -c {self.scenario.path}` for details)") from None
         present = set(ls.vehicle.getIDList())
         missing = [v for v in self.learner_ids if v not in present]
         if missing:
@@ -129,6 +140,21 @@ class _LocalSumo:
         self._tmpdir.cleanup()
 
     # -- helpers -------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _sumo_messages(self):
+        """SUMO prints its load errors to the process's stderr, beside the exception that only says
+        "Process Error": while it loads, stderr goes to a file, so the error can say what SUMO said."""
+        path = Path(self._tmpdir.name) / "sumo_messages.txt"
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            with open(path, "wb") as fh:
+                os.dup2(fh.fileno(), 2)
+                yield path
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
     def _alive(self) -> bool:
         try:
             self._ls.simulation.getTime()
@@ -175,10 +201,6 @@ def _serve(conn, scenario: Scenario, warnings: bool) -> None:
             verb, arg = conn.recv()
             if verb == "close":
                 break
-            if verb == "_fault":  # fault injection for tests: the child hangs or dies
-                if arg == "hang":
-                    time.sleep(10**6)
-                os._exit(13)
             try:
                 conn.send(("ok", getattr(sim, verb)(arg)))
             except (ScenarioError, SumoError) as exc:

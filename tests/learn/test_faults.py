@@ -2,7 +2,9 @@
 their first read, a validation worker that keeps failing, Ray actors that always fail, and the SUMO
 child process hanging or crashing."""
 
+import os
 import re
+import signal
 import time
 
 import pytest
@@ -125,9 +127,9 @@ def test_ray_actors_that_always_fail_stop_the_run_and_close_shuts_ray_down(tiny_
     assert not ray.is_initialized()
 
 
-@pytest.mark.parametrize("fault, says", [("hang", "did not answer '_fault' within 2 s and was stopped"),
-                                         ("crash", "died (exit code 13)")])
-def test_the_sumo_child_hanging_or_crashing_is_a_sumo_error_and_the_child_is_gone(fault, says):
+@pytest.mark.parametrize("signal_, says", [(signal.SIGSTOP, "did not answer 'step' within 2 s and was stopped"),
+                                            (signal.SIGKILL, "died (exit code -9)")])
+def test_the_sumo_child_hanging_or_killed_is_a_sumo_error_and_the_child_is_gone(signal_, says):
     from hero_sumo.sim.scenario import Scenario
     from hero_sumo.sim.sumo import SumoError, SumoSimulation
 
@@ -135,9 +137,10 @@ def test_the_sumo_child_hanging_or_crashing_is_a_sumo_error_and_the_child_is_gon
     remote = sim._impl
     remote._timeout = 2.0
     sim.reset(0)
+    os.kill(remote._proc.pid, signal_)  # stopped (it hangs) or killed, between two steps
     t0 = time.perf_counter()
     with pytest.raises(SumoError, match=re.escape(says)):
-        remote._call("_fault", fault)
+        sim.step({})
     assert time.perf_counter() - t0 < 20 and not remote._proc.is_alive()
     with pytest.raises(SumoError, match="make a new environment"):  # never a stale reply
         sim.reset(1)

@@ -96,16 +96,23 @@ def _stage_one(cfg: TrainConfig, run_dir: Path, log: RunLog, progress: bool, t0:
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True,
-          skills_only: bool = False) -> dict:
+          skills_only: bool = False, new: bool | None = None) -> dict:
     """Both stages (or stage 2 with ``cfg.skills_file``, or stage 1 alone with ``skills_only``);
     returns the evaluation metrics (of the skills with ``skills_only``). One process at a time
-    trains a run directory: a second is refused (:class:`hero_sumo.rundir.RunLocked`)."""
+    trains a run directory: a second is refused (:class:`hero_sumo.rundir.RunLocked`). A start
+    that fails before its first episode removes the folder if it is ``new``: made for this run
+    (by default, if it does not exist yet)."""
     one_thread()
     run = RunDir(run_dir)
-    new = not run.path.exists()
+    new = not run.path.exists() if new is None else new
     try:
         with run.lock():
-            return _train(cfg, run, resume, progress, skills_only)
+            try:
+                return _train(cfg, run, resume, progress, skills_only)
+            finally:
+                shutil.rmtree(run.scratch, ignore_errors=True)  # under the lock: no other trainer uses it
+    except rundir.RunLocked:
+        raise  # the folder is another trainer's
     except BaseException:
         if new and not run.is_started():  # a start that failed before its first episode leaves nothing behind
             shutil.rmtree(run.path, ignore_errors=True)
