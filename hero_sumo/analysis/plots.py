@@ -78,7 +78,10 @@ def plots(summary: dict, out: Path) -> None:
     ax.set_xlabel("training episode")
     ax.set_ylabel("merge success (rolling 25, exploring)")
     ax.set_ylim(-0.02, 1.02)
-    ax.legend(fontsize=7, ncol=2)
+    if ax.lines:
+        ax.legend(fontsize=7, ncol=2)
+    else:  # every run shorter than the rolling window
+        ax.text(0.5, 0.5, "no run of 25 episodes or more", ha="center", va="center", transform=ax.transAxes)
     fig.tight_layout()
     fig.savefig(out / "curves.png", dpi=100)
     plt.close(fig)

@@ -212,6 +212,9 @@ def _serve(conn, scenario: Scenario, warnings: bool) -> None:
     finally:
         sim.close()
         conn.close()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)  # closed: skip the interpreter's teardown of the modules, which the parent would wait for
 
 
 class _RemoteSumo:

@@ -21,6 +21,22 @@ def _bench(tmp_path, *args):
                           capture_output=True, text=True, timeout=900)
 
 
+@pytest.fixture
+def bench_here(tmp_path, monkeypatch, capsys):
+    """``hero-sumo benchmark ARGS`` in this process, from tmp_path (for the calls that train nothing):
+    (exit status, stdout, stderr)."""
+    from hero_sumo.benchmark import main
+
+    monkeypatch.chdir(tmp_path)
+
+    def run(*args):
+        code = main([str(a) for a in args])
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
 @pytest.mark.parametrize("text, says", [
     ('[benchmark]\nmethod = ["hero"]\n[tasks.merge]\n', "unknown key(s) benchmark.method (did you mean benchmark.methods?)"),
     ('[benchmark]\nseeds = "5"\n[tasks.merge]\n', "benchmark.seeds must be a whole number"),
@@ -31,22 +47,22 @@ def _bench(tmp_path, *args):
     ('[benchmark]\npreset = "smok"\n[tasks.merge]\n', "unknown preset smok (did you mean smoke?)"),
     ('[tasks.merge\n', "not a valid TOML file"),
 ])
-def test_a_bad_benchmark_file_is_one_line_naming_it_and_nothing_is_written(tmp_path, text, says):
+def test_a_bad_benchmark_file_is_one_line_naming_it_and_nothing_is_written(tmp_path, bench_here, text, says):
     f = tmp_path / "bench.toml"
     f.write_text(text)
-    res = _bench(tmp_path, f, "--status")
-    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
-    assert res.stderr.startswith(f"error: {f}: ") and says in res.stderr, res.stderr
+    code, _, err = bench_here(f, "--status")
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"error: {f}: ") and says in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bench.toml"]
 
 
 @pytest.mark.slow
-def test_a_smoke_benchmark_trains_what_is_missing_writes_the_page_and_refuses_another_protocol(tmp_path):
+def test_a_smoke_benchmark_trains_what_is_missing_writes_the_page_and_refuses_another_protocol(tmp_path, bench_here):
     f = tmp_path / "bench.toml"
     f.write_text('[benchmark]\nmethods = ["hero"]\nseeds = 1\neval_episodes = 2\npreset = "smoke"\n'
                  '[tasks.merge]\nepisodes = 2\n')
-    res = _bench(tmp_path, f, "--tasks", "mrge")
-    assert res.returncode == 2 and "unknown task(s) of this benchmark mrge (did you mean merge?)" in res.stderr
+    code, _, err = bench_here(f, "--tasks", "mrge")
+    assert code == 2 and "unknown task(s) of this benchmark mrge (did you mean merge?)" in err
     first = _bench(tmp_path, f)
     assert first.returncode == 0, first.stdout[-2000:] + first.stderr[-2000:]
     run = tmp_path / "merge" / "hero-s0"
@@ -65,10 +81,10 @@ def test_a_smoke_benchmark_trains_what_is_missing_writes_the_page_and_refuses_an
                            capture_output=True, text=True, timeout=600)
     assert alone.returncode == 0, alone.stderr[-2000:]
     assert _rows(tmp_path / "alone") == _rows(run)  # train with no option is the benchmark's run: every row the same
-    again = _bench(tmp_path, f)
-    assert again.returncode == 0 and "start:" not in again.stdout  # nothing left to train
-    status = _bench(tmp_path, f, "--status")
-    assert status.returncode == 0 and "1/1" in status.stdout and "complete" in status.stdout
+    code, out, _ = bench_here(f)
+    assert code == 0 and "start:" not in out  # nothing left to train
+    code, out, _ = bench_here(f, "--status")
+    assert code == 0 and "1/1" in out and "complete" in out
     (run / "config.json").write_text(json.dumps({**cfg, "curriculum": "none"}))  # as an older protocol trained it
-    refused = _bench(tmp_path, f)
-    assert refused.returncode == 2 and "merge/hero-s0 (curriculum)" in refused.stderr and "Move them out" in refused.stderr
+    code, _, err = bench_here(f)
+    assert code == 2 and "merge/hero-s0 (curriculum)" in err and "Move them out" in err

@@ -11,7 +11,7 @@ import pytest
 from tests.support import ROOT
 
 pytest.importorskip("ray")
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]  # two smoke series of one run: `make test-fast` leaves them out
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]  # smoke series: `make test-fast` leaves them out
 
 
 def _strip(d, drop=("stage2_s", "runs")):
@@ -22,23 +22,22 @@ def _strip(d, drop=("stage2_s", "runs")):
     return d
 
 
-def test_a_smoke_series_on_a_local_ray_gives_the_summary_of_local_processes(tmp_path, tiny_skills):
-    skills = tmp_path / "skills" / "set-0"
-    skills.mkdir(parents=True)
-    shutil.copy(tiny_skills, skills / "skills.pt")
-    common = ["--train", "merge", "--seeds", "1", "--algos", "hero", "--skill-sets", "1", "--skills-dir", str(tmp_path / "skills"),
-              "--episodes", "2", "--eval-episodes", "2", "--train-arg=--preset=smoke", "--parallel", "2"]
-    out = {}
-    for how, extra in (("ray", ["--ray", "local"]), ("local", [])):
-        res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *common, "--out", str(tmp_path / how), *extra],
-                             cwd=ROOT, capture_output=True, text=True, timeout=900)
-        assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
-        out[how] = json.loads((tmp_path / how / "summary.json").read_text())
-    assert _strip(out["ray"]) == _strip(out["local"])  # only where the runs are and how long they took differ
-    assert [p.split("/")[-1] for p in out["ray"]["algos"]["hero"]["runs"]] == ["hero-s0"]
-    assert out["ray"]["algos"]["hero"]["success_rate"]["per_seed"] == out["local"]["algos"]["hero"]["success_rate"]["per_seed"]
-    for how in ("ray", "local"):
-        assert (tmp_path / how / "hero-s0" / "checkpoints" / "policy.pt").is_file()
+def test_a_smoke_series_on_a_local_ray_gives_the_summary_of_local_processes(tmp_path, smoke_series):
+    """The shared smoke series again on Ray, from the same sets of skills (a copy: nothing shared is written)."""
+    from tests.commands.conftest import SERIES_ARGS
+
+    shutil.copytree(smoke_series / "skills", tmp_path / "skills")
+    res = subprocess.run([sys.executable, "-m", "hero_sumo.compare", *SERIES_ARGS, "--skills-dir", str(tmp_path / "skills"),
+                          "--out", str(tmp_path / "ray"), "--ray", "local"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=900)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "start: hero_sumo.train merge --seed" not in res.stdout  # the skills were there: only the runs trained
+    ray, local = (json.loads((d / "summary.json").read_text()) for d in (tmp_path / "ray", smoke_series))
+    assert _strip(ray) == _strip(local)  # only where the runs are and how long they took differ
+    assert [p.split("/")[-1] for p in ray["algos"]["hero"]["runs"]] == ["hero-s0", "hero-s1"]
+    assert ray["algos"]["hero"]["success_rate"]["per_seed"] == local["algos"]["hero"]["success_rate"]["per_seed"]
+    for seed in (0, 1):
+        assert (tmp_path / "ray" / f"hero-s{seed}" / "checkpoints" / "policy.pt").is_file()
 
 
 def test_a_command_that_fails_on_ray_is_run_once_more_and_then_reported(tmp_path, capsys):

@@ -329,12 +329,10 @@ def test_compare_reads_real_run_directories(smoke_run, tmp_path):
     assert hero["last"]["success_rate"]["per_seed"] == [last["success_rate"]] * 2 and last["checkpoint"] == "last.pt"
 
 
-def test_compare_train_runs_the_series_and_a_second_call_skips_what_is_complete(tmp_path):
-    out = tmp_path / "series"
-    cmd = ["hero_sumo.compare", "--train", str(MERGE), "--algos", "hero", "--seeds", "2", "--skill-sets", "2",
-           "--eval-episodes", "2", "--episodes", "2", "--train-arg=--preset=smoke", "--out", str(out), "--parallel", "2"]
-    first = _run(cmd)
-    assert first.returncode == 0, first.stdout[-2000:] + first.stderr[-2000:]
+def test_compare_train_runs_the_series_and_a_second_call_skips_what_is_complete(smoke_series):
+    from tests.commands.conftest import SERIES_ARGS
+
+    out = smoke_series
     for k in (0, 1):  # two sets of skills, trained by `train --skills-only --seed k`
         assert (out / "skills" / f"set-{k}" / "skills.pt").exists() and (out / "skills" / f"rule-{k}.json").exists()
         assert json.loads((out / "skills" / f"set-{k}" / "config.json").read_text())["seed"] == k
@@ -343,7 +341,7 @@ def test_compare_train_runs_the_series_and_a_second_call_skips_what_is_complete(
         assert cfg["skills_file"].endswith(f"set-{seed % 2}/skills.pt")  # run s uses skills s mod 2
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["algos"]) == {"hero", "rule"} and summary["algos"]["hero"]["seeds"] == [0, 1]
-    second = _run(cmd)
+    second = _run(["hero_sumo.compare", *SERIES_ARGS, "--out", str(out)])
     assert second.returncode == 0 and "start:" not in second.stdout  # nothing left to run
     assert json.loads((out / "summary.json").read_text()) == summary
 

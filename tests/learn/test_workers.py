@@ -78,18 +78,26 @@ def _rows(run_dir):
         return [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(fh) if r["stage"] == "option"]
 
 
-def test_one_seed_and_one_number_of_workers_give_one_run(tiny_skills, tmp_path):
+@pytest.mark.xdist_group("ray")
+def test_one_seed_and_one_number_of_workers_give_one_run_on_processes_and_on_ray(tiny_skills, tmp_path):
+    """Two runs on worker processes, then one whose workers are Ray actors (a local Ray): the same
+    episodes, in the same order, with the same updates."""
+    try:
+        import ray  # noqa: F401
+        ways = {"a": [], "b": [], "ray": ["--ray", "local"]}
+    except ImportError:  # the optional [ray] extra
+        ways = {"a": [], "b": []}
     runs = []
-    for name in ("a", "b"):
+    for name, extra in ways.items():
         run_dir = tmp_path / name
         out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills",
                               str(tiny_skills), "--workers", "2", "--episodes", "6", "--run-dir", str(run_dir),
-                              "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+                              "--no-progress", *extra], cwd=ROOT, capture_output=True, text=True, timeout=600)
         assert out.returncode == 0, out.stderr[-3000:]
         runs.append(_rows(run_dir))
     assert [int(r["episode"]) for r in runs[0]] == [1, 2, 3, 4, 5, 6]
     assert any(r["critic_loss"] for r in runs[0])  # updates ran while the workers stepped
-    assert runs[0] == runs[1]
+    assert all(r == runs[0] for r in runs[1:])
 
 
 @pytest.mark.xdist_group("ray")
@@ -123,21 +131,6 @@ def test_ray_workers_on_a_local_two_cpu_ray(tiny_skills):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("ray")
-def test_train_cli_with_ray_local_plays_the_episodes_the_processes_play(tiny_skills, tmp_path):
-    pytest.importorskip("ray", reason="the optional [ray] extra is not installed (pip install '.[ray]')")
-    runs = []
-    for name, extra in (("ray", ["--ray", "local"]), ("processes", [])):
-        run_dir = tmp_path / name
-        out = subprocess.run([sys.executable, "-m", "hero_sumo.train", str(MERGE), "--preset", "smoke", "--skills",
-                              str(tiny_skills), "--workers", "2", "--episodes", "4", "--run-dir", str(run_dir),
-                              "--no-progress", *extra], cwd=ROOT, capture_output=True, text=True, timeout=600)
-        assert out.returncode == 0, out.stderr[-3000:]
-        runs.append(_rows(run_dir))
-    assert [int(r["episode"]) for r in runs[0]] == [1, 2, 3, 4]
-    assert runs[0] == runs[1]  # the same episodes, in the same order, with the same updates
-
-
 def test_one_thread_limits_torch_and_every_blas_pool_of_a_fresh_process():
     """Workers call one_thread(): numpy's OpenBLAS otherwise keeps a thread per core that spins
     against the run's other processes (benchmarks/blas_threads.py)."""

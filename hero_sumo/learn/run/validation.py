@@ -35,6 +35,7 @@ def _validation_main(conn, cfg, skills_path: str) -> None:
         pass
     finally:
         env.close()
+    workers.exit_now()
 
 
 class ValidationWorker:

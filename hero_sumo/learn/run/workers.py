@@ -20,9 +20,11 @@ validations of checkpoint selection in a process of its own, so the learner neve
 from __future__ import annotations
 
 import atexit
+import os
 import io
 import multiprocessing as mp
 import queue
+import sys
 import threading
 
 import numpy as np
@@ -138,6 +140,15 @@ def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
         pass
     finally:
         env.close()
+    exit_now()
+
+
+def exit_now() -> None:
+    """A worker's clean end, once its env is closed: exit without the interpreter's teardown of
+    torch, Bullet and SUMO's modules (half a second or more, for which the trainer would wait)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 _CLOSED = object()  # the sender thread's end
