@@ -20,9 +20,9 @@ validations of checkpoint selection in a process of its own, so the learner neve
 from __future__ import annotations
 
 import atexit
-import os
 import io
 import multiprocessing as mp
+import os
 import queue
 import sys
 import threading
