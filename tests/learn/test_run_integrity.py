@@ -137,15 +137,17 @@ def test_resuming_without_naming_the_method_resumes_the_runs_own(tmp_path, capsy
     assert code == 0 and seen == ["maac"], err
 
 
-def test_a_full_disk_is_one_line_and_leaves_no_half_written_file(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("error", [OSError(28, "No space left on device"), PermissionError(13, "Permission denied")])
+def test_a_full_disk_or_a_read_only_folder_is_one_line_and_leaves_no_half_written_file(tmp_path, capsys, monkeypatch, error):
+    """(As root, chmod does not stop a write: the error is raised where the write would fail.)"""
     from hero_sumo.learn.run import trainer
 
-    def full(obj, path):
-        raise OSError(28, "No space left on device", str(path))
+    def refuse(obj, path):
+        raise type(error)(error.errno, error.strerror, str(path))
 
-    monkeypatch.setattr(trainer, "atomic_json", full)
+    monkeypatch.setattr(trainer, "atomic_json", refuse)
     code, err = _train_main(capsys, "--run-dir", tmp_path / "run")
-    assert code == 2 and "config.json: No space left on device" in err and err.count("\n") == 1
+    assert code == 2 and f"config.json: {error.strerror}" in err and err.count("\n") == 1
     assert "Traceback" not in err and not RunDir(tmp_path / "run").config.exists()
 
 
