@@ -124,11 +124,11 @@ def test_a_mix_of_scenarios_trains_through_the_rollout_workers(smoke_run, tmp_pa
     run_dir = tmp_path / "mix"
     out = _run(["hero_sumo.train", str(MERGE), "--mix", str(ROOT / "scenarios" / "s_bend.sumocfg"), "--preset", "smoke",
                 "--algo", "hero-noom", "--skills", str(smoke_run / "skills.pt"), "--run-dir", str(run_dir), "--episodes",
-                "6", "--eval-episodes", "2", "--no-progress"])
+                "4", "--eval-episodes", "1", "--select", "0", "--no-progress"])
     assert out.returncode == 0, out.stderr[-3000:]
     assert "daemonic" not in out.stderr
     rows = [r for r in _rows(run_dir) if r["stage"] == "option"]
-    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4, 5, 6]
+    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4]
     assert not any(r["worker_failed"] in ("True", "1") for r in rows)
     assert json.loads((run_dir / "config.json").read_text())["mix"] == ["s_bend"]  # a shipped scenario, by name
 

@@ -2,12 +2,27 @@
 option, the counterfactual baseline b(s, u_-i) = Σ_a π_i(a|s_i) Q(s, (a, u_-i)) (detached), the
 advantage A_i = Q(s, u) - b, actors trained by -log π_i(u_i|s_i) A_i, and the critic trained on
 TD(λ) targets from a target critic, over on-policy batches of whole episodes (as pymarl does).
-Actor and critic are shared by the agents, with the agent's one-hot id as input (pymarl), and
-pymarl's exploration: while training the policy is mixed with uniform, (1 - ε) π + ε/|A|, ε
-annealed from 0.5 to 0.01 over half the run (the mixed policy is also the one in the gradient).
+The critic is shared by the agents, with the agent's one-hot id as input (pymarl); each robot
+has its own actor (``share_actor=True``, "coma-shared": pymarl's one actor with the id, which on
+merge settles on one state-independent distribution for every robot). pymarl's exploration: while
+training the policy is mixed with uniform, (1 - ε) π + ε/|A|, ε annealed from 0.5 to 0.01 over half
+the run (the mixed policy is also the one in the gradient).
 
 With asynchronous options each agent's decisions form its own SMDP sequence; TD(λ) runs along it:
   G_t = R_t + γ^{k_t} [(1 - λ) Q'(s_{t+1}, u_{t+1}) + λ G_{t+1}],  the last G_T = R_T + γ^{k_T} (1 - d) V'(s')
+
+What it does on merge (seed 0, 600 episodes, greedy success over 100 evaluation episodes): 0.00,
+every robot learning. Its exploring success is 0.30 while the rule policy drives the partners (the
+curriculum's first quarter), then falls to 0.01: the partners learn to accelerate (their own
+progress; 1.5 accelerations an episode at the start, 11 at the end), the merger's lane changes then
+fail, and at its decisions the critic ranks lane change lowest (Q -6.8 against -5.2 for
+accelerate); the merger stops changing lane (1.5 lane changes an episode, then 0.1). Exploring
+longer (ε to 0.1 over the whole run) or a critic four times as wide (128 units) ends the same way.
+With the partners scripted for the whole run, the same learner teaches the merger the lane change:
+0.94 (0.90 at the last checkpoint). What fails is learning together on-policy: each update sees
+only the current policies' episodes, in which the partners no longer make room, where the
+off-policy methods' replay still holds episodes in which they did (likely the difference; not
+isolated here). MAPPO, also on-policy, fails the same way.
 """
 
 from __future__ import annotations
