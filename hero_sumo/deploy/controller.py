@@ -2,7 +2,7 @@
 onnxruntime only (``pip install hero_sumo[deploy]``; no torch, SUMO or Bullet).
 
     from hero_sumo.deploy import Controller, Reading
-    ctl = Controller("exported/", "learner_0")
+    ctl = Controller("exported/", "learner_0")      # role="merger"|"partner" for a policy with the role as input
     every 0.2 s:  v, omega = ctl.step(Reading(lidar=..., speed=..., lane_index=..., lane_offset=...,
                                               heading_error=..., image=...))
 
@@ -58,7 +58,10 @@ class _Running:
 class Controller:
     """One robot's options, high-level actor and skills (see the module's docstring)."""
 
-    def __init__(self, directory, learner: str | None = None, providers=("CPUExecutionProvider",)):
+    def __init__(self, directory, learner: str | None = None, providers=("CPUExecutionProvider",), role: str | None = None):
+        """``role`` ("merger" or "partner"): the robot's role in the task, for a policy trained with
+        its role as an input (controller.json's inputs.role; by default the role the learner had
+        in the scenario it was trained on); any other policy takes none."""
         import onnxruntime as ort
 
         d = Path(directory)
@@ -66,6 +69,15 @@ class Controller:
         self.learner = learner or self.spec["learners"][0]
         if self.learner not in self.spec["high_level"]:
             raise KeyError(f"{d}: no high-level actor for {self.learner!r}; it has {', '.join(self.spec['high_level'])}")
+        role_input = self.spec["inputs"].get("role")
+        if role_input is None and role is not None:
+            raise ValueError(f"{d}: this policy takes no role (it was trained without one); leave role out")
+        self.role = None
+        if role_input is not None:
+            role = role or role_input["roles"][self.learner]
+            if role not in ("merger", "partner"):
+                raise ValueError(f"role must be 'merger' or 'partner', got {role!r}")
+            self.role = np.array([[1.0, 0.0] if role == "merger" else [0.0, 1.0]], np.float32)
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = opts.inter_op_num_threads = 1
         self.high = ort.InferenceSession(str(d / self.spec["high_level"][self.learner]), opts, providers=list(providers))
@@ -87,7 +99,10 @@ class Controller:
         if 0 <= r.lane_index < self.n_lanes:
             lane[0, r.lane_index] = 1.0
         speed = np.array([[np.clip(r.speed, -1.0, 1.0)]], np.float32)
-        scores = self.high.run(None, {"lidar": np.asarray(r.lidar, np.float32)[None], "speed": speed, "lane": lane})[0]
+        feed = {"lidar": np.asarray(r.lidar, np.float32)[None], "speed": speed, "lane": lane}
+        if self.role is not None:
+            feed["role"] = self.role
+        scores = self.high.run(None, feed)[0]
         return int(np.argmax(scores[0]))
 
     def skill_action(self, r: Reading, option: int, direction: int, target: int | None = None) -> np.ndarray:

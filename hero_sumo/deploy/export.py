@@ -25,24 +25,24 @@ from hero_sumo.rundir import RunDir, atomic_copy, atomic_json
 from hero_sumo.task.options import BOUNDS, N_OPTIONS, OPTION_NAMES, OptionConfig
 
 FORMAT = 1
-# the env's inputs beyond the paper's s_h, which the controller cannot give: option -> why
+# the env's inputs beyond the paper's s_h that the controller cannot give: option -> why (the role,
+# which the task gives each robot, is an input of the controller: controller.json's inputs.role)
 _NOT_S_H = {"observe_others": ("the others' options as input", "a robot has no such sensor"),
-            "observe_motion": ("the lidar of the previous decision as input", "the exported controller keeps no such state"),
-            "observe_role": ("the robot's role as input", "the controller's inputs have no role")}
+            "observe_motion": ("the lidar of the previous decision as input", "the exported controller keeps no such state")}
 RGB_TO_GRAY = (4899.0, 9617.0, 1868.0)  # OpenCV's fixed-point RGB2GRAY: (R 4899 + G 9617 + B 1868 + 8192) >> 14
 
 
 class Featurizer(nn.Module):
-    """flatten_obs in torch: lidar min-pooled into sectors, speed x 5, lane one-hot (, others)."""
+    """flatten_obs in torch: lidar min-pooled into sectors, speed x 5, lane one-hot (, role one-hot)."""
 
     def __init__(self, rays: int, sectors: int):
         super().__init__()
         self.rays, self.sectors = rays, sectors if sectors and rays % sectors == 0 else 0
 
-    def forward(self, lidar, speed, lane, others=None):
+    def forward(self, lidar, speed, lane, role=None):
         if self.sectors:
             lidar = lidar.reshape(lidar.shape[0], self.sectors, self.rays // self.sectors).amin(-1)
-        parts = [lidar, speed * 5.0, lane] + ([others] if others is not None else [])
+        parts = [lidar, speed * 5.0, lane] + ([role] if role is not None else [])
         return torch.cat(parts, -1)
 
 
@@ -51,8 +51,8 @@ class HighLevel(nn.Module):
         super().__init__()
         self.featurizer, self.head = featurizer, head
 
-    def forward(self, lidar, speed, lane):
-        return self.head(self.featurizer(lidar, speed, lane))
+    def forward(self, lidar, speed, lane, role=None):
+        return self.head(self.featurizer(lidar, speed, lane, role))
 
 
 class SkillsGraph(nn.Module):
@@ -78,6 +78,7 @@ def _onnx(module: nn.Module, args: tuple, path: Path, inputs: list[str], outputs
     batch = Dim("batch", min=1, max=4096)
     with torch.no_grad(), warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="# The axis name")  # one batch size for all inputs, as meant
+        warnings.filterwarnings("ignore", message=".*LeafSpec", category=FutureWarning)  # torch.export's own internals
         program = torch.onnx.export(module, args, input_names=inputs, output_names=outputs, dynamo=True, verbose=False,
                                     dynamic_shapes=tuple({0: batch} for _ in args), optimize=True)
     program.save(str(tmp))
@@ -110,7 +111,7 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     scenario = load_scenario(cfg.scenario)
     agents = trained_agents(cfg)
     n_lanes = max(len(v) for v in scenario.geometry.edges.values() if not v[0].internal)
-    space = _option_space(ecfg.lidar_rays, n_lanes)
+    space = _option_space(ecfg.lidar_rays, n_lanes, ecfg.observe_role)
 
     class _Probe:  # what make_learner reads from an env
         possible_agents = agents
@@ -130,11 +131,12 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     out.mkdir(parents=True, exist_ok=True)
     files, scores = {}, None
     rays = ecfg.lidar_rays
-    example = (torch.zeros(1, rays), torch.zeros(1, 1), torch.zeros(1, n_lanes))
+    example = (torch.zeros(1, rays), torch.zeros(1, 1), torch.zeros(1, n_lanes)) + ((torch.zeros(1, 2),) if ecfg.observe_role else ())
+    inputs = ["lidar", "speed", "lane"] + (["role"] if ecfg.observe_role else [])
     for i, agent in enumerate(agents):
         head, scores = learner.greedy_head(i)
         name = f"{agent}.high_level.onnx"
-        _onnx(HighLevel(Featurizer(rays, sectors), head).eval(), example, out / name, ["lidar", "speed", "lane"], ["scores"])
+        _onnx(HighLevel(Featurizer(rays, sectors), head).eval(), example, out / name, inputs, ["scores"])
         files[agent] = name
     skills = load_skills(run_skills(run_dir, cfg))
     size = skills.cfg.image_size
@@ -149,6 +151,8 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
                       "rays": f"ray k points at yaw + 2 pi k / {rays}, counter-clockwise, from the robot's centre"},
             "speed": {"shape": [1], "dtype": "float32", "units": "m/s forward, clipped to [-1, 1]"},
             "lane": {"shape": [n_lanes], "dtype": "float32", "units": "one-hot of the lane index, 0 the rightmost"},
+            **({"role": {"shape": [2], "dtype": "float32", "units": "one-hot (merger, partner): the robot's role in the task",
+                         "roles": _roles(scenario, agents)}} if ecfg.observe_role else {}),
             "image": {"shape": [size, size, 3], "dtype": "uint8",
                       "units": "the first-person RGB camera (mount 0.10 m ahead, 0.10 m up, pitched 25 deg down, "
                                f"80 deg vertical field of view), resized to {size}x{size}; made gray inside the graph"},
@@ -174,8 +178,19 @@ def export_run(run_dir, out, checkpoint: str = "best") -> dict:
     return spec
 
 
-def _option_space(rays: int, n_lanes: int):
+def _option_space(rays: int, n_lanes: int, role: bool = False):
     from gymnasium import spaces
 
-    return spaces.Dict({"lidar": spaces.Box(0.0, 1.0, (rays,), np.float32), "speed": spaces.Box(-1.0, 1.0, (1,), np.float32),
-                        "lane": spaces.Box(0.0, 1.0, (n_lanes,), np.float32)})
+    space = {"lidar": spaces.Box(0.0, 1.0, (rays,), np.float32), "speed": spaces.Box(-1.0, 1.0, (1,), np.float32),
+             "lane": spaces.Box(0.0, 1.0, (n_lanes,), np.float32)}
+    if role:
+        space["role"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+    return spaces.Dict(space)
+
+
+def _roles(scenario, agents: list[str]) -> dict[str, str]:
+    """Each learner's role on the scenario it was trained on (the controller's default role input)."""
+    from hero_sumo.task.roles import roles
+
+    known = roles(scenario)
+    return {a: known.get(a, "partner") for a in agents}

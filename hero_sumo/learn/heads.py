@@ -18,6 +18,19 @@ def plain_member(batched: nn.Module, i: int, sizes: list[int], activation=nn.ReL
     return net.eval()
 
 
+class RowsOf(nn.Module):
+    """A batched module, x (n, B, in) -> (n, B, out), on plain rows x (B, in) as one batch: for a
+    :class:`hero_sumo.learn.networks.RoleMLP`, every row through its own role's network (the role
+    one-hot the row carries), both roles' networks kept."""
+
+    def __init__(self, batched: nn.Module):
+        super().__init__()
+        self.batched = batched.eval()
+
+    def forward(self, x):
+        return self.batched(x[None])[0]
+
+
 class SoftmaxHead(nn.Module):
     """softmax(net([x, prefix])): a policy's logits as probabilities; ``prefix`` is a shared actor's
     one-hot agent id, appended to every row."""

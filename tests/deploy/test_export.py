@@ -179,21 +179,24 @@ def _fresh_run(tmp_path, algo, skills, **env):
     return run
 
 
-@pytest.mark.parametrize("algo", ["hero-noom", "hero-shared", "idqn", "coma", "coma-shared", "maddpg", "maac", "mappo",
-                                  "mappo-shared"])
+@pytest.mark.parametrize("algo", ["hero-noom", "hero-shared", "hero-roles", "idqn", "coma", "coma-shared", "maddpg", "maac",
+                                  "mappo", "mappo-shared"])
 def test_every_algorithms_export_chooses_the_options_its_torch_policy_chooses(tiny_skills, tmp_path, algo):
     """Export parity beyond HERO: on recorded observations, the ONNX high level's greedy option is the
-    learner's own greedy choice (``act(..., explore=False)``) for every robot."""
+    learner's own greedy choice (``act(..., explore=False)``) for every robot (a role-aware policy's
+    with the role as the controller's input, by default the robot's role in the scenario)."""
     import onnxruntime as ort
 
     import hero_sumo
+    from hero_sumo.deploy import Controller
     from hero_sumo.deploy.export import export_run
 
-    run, onnx_dir = _fresh_run(tmp_path, algo, tiny_skills), tmp_path / "onnx"
+    env_extra = {"observe_role": True} if algo == "hero-roles" else {}
+    run, onnx_dir = _fresh_run(tmp_path, algo, tiny_skills, **env_extra), tmp_path / "onnx"
     spec = export_run(run, onnx_dir)
     cfg, learner, _ = _learner_and_skills(run)
-    assert spec["algo"] == algo
-    env = hero_sumo.parallel_env(MERGE, level="option", seed=3, camera_size=32)
+    assert spec["algo"] == algo and ("role" in spec["inputs"]) == bool(env_extra)
+    env = hero_sumo.parallel_env(MERGE, level="option", seed=3, camera_size=32, **env_extra)
     obs, _ = env.reset(seed=3)
     recorded, rng = [], np.random.default_rng(0)
     while len(recorded) < 10:
@@ -204,14 +207,18 @@ def test_every_algorithms_export_chooses_the_options_its_torch_policy_chooses(ti
     env.close()
     agents = spec["learners"]
     sessions = {a: ort.InferenceSession(str(onnx_dir / spec["high_level"][a])) for a in agents}
+    controllers = {a: Controller(onnx_dir, a) for a in agents}
     for o in recorded:
         want = learner.act({a: learner.featurize(o[a]) for a in agents}, agents, explore=False)
         for a in agents:
             feed = {"lidar": o[a]["lidar"][None], "speed": np.clip(o[a]["speed"], -1, 1)[None], "lane": o[a]["lane"][None]}
+            if env_extra:
+                feed["role"] = o[a]["role"][None]
+                assert np.array_equal(controllers[a].role[0], o[a]["role"])  # the scenario's role, by default
             assert int(np.argmax(sessions[a].run(None, feed)[0][0])) == want[a], (algo, a)
 
 
-@pytest.mark.parametrize("variant", ["observe_others", "observe_motion", "observe_role"])
+@pytest.mark.parametrize("variant", ["observe_others", "observe_motion"])
 def test_a_run_on_more_than_the_papers_s_h_is_refused_naming_the_input(tiny_skills, tmp_path, variant):
     """The controller's inputs are lidar, speed and lane: a run trained on another input is refused
     before anything is written, naming that input."""

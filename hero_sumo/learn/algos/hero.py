@@ -56,7 +56,7 @@ import torch.nn.functional as F
 from hero_sumo.learn.base import Learner
 from hero_sumo.learn.buffers import AgentReplay
 from hero_sumo.learn.features import onehots
-from hero_sumo.learn.heads import OpponentModelHead, plain_member
+from hero_sumo.learn.heads import OpponentModelHead, RowsOf, plain_member
 from hero_sumo.learn.networks import (
     BatchedLinear,
     MemberAdam,
@@ -279,6 +279,9 @@ class Hero(Learner):
     def greedy_head(self, i: int):
         """The actor with the opponent model's predictions from the robot's own s, as in acting."""
         od, h, d = self.m * N_OPTIONS, self.cfg.hidden, self.obs_dim
+        if self.cfg.share == "roles":  # the networks of both roles: the role one-hot in s picks one, as in acting
+            opp = RowsOf(copy.deepcopy(self.opp)) if self.opp is not None else None
+            return OpponentModelHead(opp, RowsOf(copy.deepcopy(self.actor)), self.m, self.uses_model[0]), "probabilities"
         opp = plain_member(self.opp, i, [d, h, h, od]) if self.opp is not None else None
         actor = plain_member(self.actor, i, [d + od, h, h, N_OPTIONS])
         return OpponentModelHead(opp, actor, self.m, self.uses_model[0]), "probabilities"
