@@ -7,7 +7,12 @@ Why an actor per robot, as every other method here has: the merger and its partn
 options in same-looking states, and a shared actor, told the robots apart only by an id, settles
 on one state-independent distribution for all of them. It is not enough on its own: on merge the
 merger's own actor still leaves the lane change for accelerate (into the blocker) within a few
-hundred episodes, and greedy success stays 0.
+hundred episodes, and greedy success stays 0 (seed 0, 600 episodes; the same with no curriculum
+and with lr 3e-4). With the partners scripted for the whole run the merger's exploring success
+rises from 0.28 to 0.62 by episode 600, yet the greedy policy still never changes lane (0.00): in
+600 episodes its policy has not made the lane change the most probable option anywhere, where
+COMA's, on the same budget, has (0.94). Learning together, the partners' learning to accelerate
+undoes even that, as for COMA (see its docstring).
 
 SMDP-aware: each agent's decisions form its own sequence of option-level transitions (its options
 end on its own clock); along it, with the same discount as every learner (γ^k, k the option's
