@@ -5,8 +5,9 @@ could make SUMO write: Linux's Landlock, through the ``landlock`` package.
 This is the second wall, for the ways nobody listed: once :func:`confine_writes` has run, the
 process and every process it starts (rollout and validation workers, SUMO children) can create,
 change, rename or delete files only beneath the folders it was given — the run directory — and
-``/dev/shm`` (multiprocessing's semaphores) and ``/dev/null``. Reading is not restricted. An output
-file SUMO tries to open elsewhere fails to open, so SUMO refuses the scenario, and nothing is written.
+``/dev/shm`` (multiprocessing's semaphores), ``/dev/null`` and matplotlib's cache. Reading is not
+restricted. An output file SUMO tries to open elsewhere fails to open, so SUMO refuses the scenario,
+and nothing is written.
 
 It cannot be undone within a process, so only commands apply it (``hero-sumo train``), never
 the library. Where the kernel has no Landlock (not Linux, Linux before 5.13, Landlock disabled at
@@ -54,13 +55,16 @@ def confine_writes(folders: list[str | Path], removable: list[str | Path] = (), 
     scratch = Path(scratch).resolve() if scratch else folders[0] / "tmp"
     scratch.mkdir(parents=True, exist_ok=True)
     extra = [Path("/dev/shm")] if Path("/dev/shm").is_dir() else []
-    ruleset.allow(*folders, *extra, *_matplotlib_folders())
-    ruleset.allow(os.devnull, rules=file_rights)
-    for r in removable:
-        ruleset.allow(Path(r).resolve(), rules=landlock.FSAccess.REMOVE_DIR)
+    try:
+        ruleset.allow(*folders, *extra, *_matplotlib_folders())
+        ruleset.allow(os.devnull, rules=file_rights)
+        for r in removable:
+            ruleset.allow(Path(r).resolve(), rules=landlock.FSAccess.REMOVE_DIR)
+        ruleset.apply()
+    except (OSError, landlock.LandlockError) as exc:
+        return f"Landlock refused the rules ({exc})"
     os.environ["TMPDIR"] = str(scratch)  # workers started from here inherit it
     tempfile.tempdir = str(scratch)
-    ruleset.apply()
     return None
 
 
