@@ -19,6 +19,28 @@ ROBOT_VTYPE = ('<vType id="robot" length="0.20" width="0.15" minGap="0.05" maxSp
 BLOCKER_VTYPE = ('<vType id="plodder" length="0.20" width="0.15" minGap="0.05" maxSpeed="0.03" accel="0.1" decel="0.2" '
                  'emergencyDecel="0.4" sigma="0" color="1,0.3,0.1">\n        <param key="hero_sumo.role" value="blocker"/>\n    </vType>')
 
+SUMOCFG = """<?xml version="1.0" encoding="UTF-8"?>
+<!-- {comment} -->
+<configuration>
+    <input>
+        <net-file value="{net}"/>
+        <route-files value="{routes}"/>
+    </input>
+    <time>
+        <step-length value="0.2"/>
+    </time>
+    <processing>
+        <!-- robot scale: SUMO counts < 0.1 m/s as halted, so never teleport; report collisions -->
+        <time-to-teleport value="-1"/>
+        <collision.action value="warn"/>
+        <collision.mingap-factor value="0"/>
+    </processing>
+    <report>
+        <no-step-log value="true"/>
+    </report>
+</configuration>
+"""
+
 
 def straight_road(folder, robots: int = 3, vehicles: int = 0, lanes: int = 4, name: str | None = None) -> Path:
     """A .sumocfg in ``folder``: one straight edge of ``lanes`` lanes, ``robots`` learners dealt to
@@ -51,35 +73,11 @@ def straight_road(folder, robots: int = 3, vehicles: int = 0, lanes: int = 4, na
         'emergencyDecel="0.4" sigma="0.3" color="1,0.8,0.1"/>\n'
         '  <route id="road" edges="road"/>\n  ' + "\n  ".join(rows) + "\n</routes>\n")
     cfg = folder / f"{name}.sumocfg"
-    cfg.write_text(f"""<configuration>
-    <input><net-file value="{name}.net.xml"/><route-files value="{name}.rou.xml"/></input>
-    <time><step-length value="0.2"/></time>
-</configuration>
-""")
+    cfg.write_text(SUMOCFG.format(comment=f"bench workload: {robots} robots, {vehicles} SUMO vehicles", net=f"{name}.net.xml",
+                                  routes=f"{name}.rou.xml"))
     return cfg
 
 
-SUMOCFG = """<?xml version="1.0" encoding="UTF-8"?>
-<!-- {comment} -->
-<configuration>
-    <input>
-        <net-file value="{net}"/>
-        <route-files value="{routes}"/>
-    </input>
-    <time>
-        <step-length value="0.2"/>
-    </time>
-    <processing>
-        <!-- robot scale: SUMO counts < 0.1 m/s as halted, so never teleport; report collisions -->
-        <time-to-teleport value="-1"/>
-        <collision.action value="warn"/>
-        <collision.mingap-factor value="0"/>
-    </processing>
-    <report>
-        <no-step-log value="true"/>
-    </report>
-</configuration>
-"""
 STRAIGHT_BEFORE = 1.5  # m of straight road before a curve: the robots start on it
 
 
@@ -144,7 +142,7 @@ def task_road(folder, name: str, lanes: int = 2, length: float = 8.0, radius: fl
     places = [(0, 1.2)] if blocker else []  # the merger, behind the blocker
     per_lane = {lane: 0 for lane in range(lanes)}
     while len(places) < learners:  # the others in the lanes beside lane 0, 0.9 m apart from 1.0 m on
-        lane = 1 + (len(places) - (1 if blocker else 0)) % (lanes - 1) if blocker else len(places) % lanes
+        lane = 1 + (len(places) - 1) % (lanes - 1) if blocker else len(places) % lanes
         places.append((lane, 1.0 + 0.9 * per_lane[lane]))
         per_lane[lane] += 1
     rows += [f'<vehicle id="learner_{i}" type="robot" route="road" depart="0" departLane="{lane}" departPos="{pos:.2f}" '

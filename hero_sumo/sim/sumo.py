@@ -87,7 +87,7 @@ class _LocalSumo:
                             ls.start(["sumo", *args])
                             self._running = True
                     finally:
-                        said = said_file.read_text(errors="replace").strip() if said_file.exists() else ""
+                        said = said_file.read_text(errors="replace").strip()
                 if said:  # what SUMO printed while loading (its warnings), printed as it would have been
                     print(said, file=sys.stderr)
                 ls.simulationStep()  # inserts the vehicles departing at the begin time
@@ -212,9 +212,16 @@ def _serve(conn, scenario: Scenario, warnings: bool) -> None:
     finally:
         sim.close()
         conn.close()
+    exit_now()
+
+
+def exit_now() -> None:
+    """A child process's clean end once what it holds is closed (this SUMO server, a rollout or
+    validation worker): exit without the interpreter's teardown of torch, Bullet and SUMO's modules
+    (half a second or more, for which the parent would wait)."""
     sys.stdout.flush()
     sys.stderr.flush()
-    os._exit(0)  # closed: skip the interpreter's teardown of the modules, which the parent would wait for
+    os._exit(0)
 
 
 class _RemoteSumo:

@@ -10,6 +10,7 @@ from hero_sumo.learn.run import workers
 from hero_sumo.learn.run.config import VAL_SEED0
 from hero_sumo.learn.run.rollout import evaluate_policy, make_learner, option_env
 from hero_sumo.learn.run.threads import one_thread
+from hero_sumo.sim.sumo import exit_now
 from hero_sumo.task.rewards import aggregate
 
 
@@ -35,7 +36,7 @@ def _validation_main(conn, cfg, skills_path: str) -> None:
         pass
     finally:
         env.close()
-    workers.exit_now()
+    exit_now()
 
 
 class ValidationWorker:

@@ -22,9 +22,7 @@ from __future__ import annotations
 import atexit
 import io
 import multiprocessing as mp
-import os
 import queue
-import sys
 import threading
 
 import numpy as np
@@ -34,6 +32,7 @@ from hero_sumo.learn.run.config import episode_seed
 from hero_sumo.learn.run.curriculum import episode_plan
 from hero_sumo.learn.run.rollout import FAILED_EPISODE, make_learner, option_env, run_episode
 from hero_sumo.learn.run.threads import one_thread
+from hero_sumo.sim.sumo import exit_now
 
 
 class _Recorder:
@@ -141,14 +140,6 @@ def _rollout_main(conn, cfg, skills_path: str, wid: int) -> None:
     finally:
         env.close()
     exit_now()
-
-
-def exit_now() -> None:
-    """A worker's clean end, once its env is closed: exit without the interpreter's teardown of
-    torch, Bullet and SUMO's modules (half a second or more, for which the trainer would wait)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
 
 
 _CLOSED = object()  # the sender thread's end
